@@ -1,0 +1,548 @@
+"""The PUMA 560 plant: PyBullet rigid-body dynamics plus actuator effects (no rclpy).
+
+One ``Plant`` owns one PyBullet client (DIRECT unless ``gui``) with the URDF
+loaded as a fixed-base multibody, ``URDF_USE_INERTIA_FROM_FILE``, gravity and
+time step set, the default velocity motors disabled (``VELOCITY_CONTROL`` with
+force 0), link and joint damping 0 and ``maxJointVelocity`` raised. Each
+``step(tau_cmd)`` advances one ``dt`` with PyBullet's semi-implicit Euler
+(``qd+ = qd + dt qdd``, ``q+ = q + dt qd+``).
+
+Profiles (``config/sim.yaml``, read with ``load_sim_config``) switch on, in the
+order a command meets them::
+
+    tau_cmd -> [command delay, N steps] -> [saturation at +-tau_max]
+            -> [first-order lag, bandwidth f] = tau          (PlantState.tau)
+    (M(q) + Ia) qdd + h(q, qd) = tau - f(qd)                  ([armature], [friction])
+    q, qd -> [encoder quantisation] -> PlantState.q, .qd
+
+``tau`` (``PlantState.tau``) is the torque the actuators deliver at the joints;
+friction is reported separately (``Plant.friction_torque``, the torque friction
+exerts, opposite to the motion).
+
+PyBullet has no rotor inertia. With ``armature`` on, the plant hands PyBullet
+
+    tau_bullet = h + M (M + Ia)^-1 (tau - f - h)
+
+(computed as ``rnea(model, q, qd, aba(model_Ia, q, qd, tau - f))`` with
+Pinocchio on the plant's own URDF, ``model_Ia.armature = Ia``), so that
+PyBullet's ``qdd = M^-1 (tau_bullet - h)`` is the armature-laden
+``(M + Ia)^-1 (tau - f - h)``. One step therefore equals Pinocchio ``aba``
+with ``model.armature = table.armature``. PyBullet still enforces the URDF
+joint limits on top (``limit_hit`` reports them).
+
+Coulomb friction follows roboticstoolbox's ``Link.friction`` (asymmetric
+levels chosen by the sign of the *joint* velocity, ``|G|`` scaling, so the
+negative gear ratios of joints 1 and 3 need no care), smoothed as
+``tanh(qd / width)``.
+
+``brake()`` is an ideal brake: the step's joint torque is chosen so that the
+integrated velocity is ``(q_hold - q) / dt`` with ``q_hold`` the position at the
+first of consecutive brake calls, i.e. the arm stops dead in one step and then
+holds ``q_hold`` exactly (no drift). The torque needed is unbounded (it is the
+brake's, not the motors') and is reported as ``PlantState.tau``. The actuator
+state (lag, delay line) is set to that torque clipped to ``tau_max``, so that
+releasing the brake starts from a holding torque rather than from zero.
+"""
+from __future__ import annotations
+
+import collections
+import copy
+import ctypes
+import math
+import os
+import pathlib
+import sys
+import tempfile
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+import yaml
+
+SIM_FILE = "sim.yaml"
+PROFILES = ("ideal", "realistic")
+
+
+def _import_pybullet_quietly():
+    """Import pybullet without its build-time line (a C printf, to stderr in this build)."""
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        saved = {fd: os.dup(fd) for fd in (1, 2)}
+    except (OSError, ValueError, AttributeError):
+        import pybullet
+
+        return pybullet
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        for fd in saved:
+            os.dup2(devnull, fd)
+        import pybullet
+
+        try:  # flush C stdio while it still points at /dev/null
+            ctypes.CDLL(None).fflush(None)
+        except (OSError, AttributeError):
+            pass
+    finally:
+        for fd, copy_fd in saved.items():
+            os.dup2(copy_fd, fd)
+            os.close(copy_fd)
+        os.close(devnull)
+    return pybullet
+
+
+pb = _import_pybullet_quietly()
+
+
+# ----------------------------------------------------------------------------- config
+
+_PROFILE_KEYS = {
+    "armature": bool,
+    "friction": {"viscous": bool, "coulomb": bool, "coulomb_tanh_width": float},
+    "saturation": bool,
+    "actuator_lag": {"enabled": bool, "bandwidth_hz": float},
+    "command_delay_steps": int,
+    "payload": {"mass": float, "com": list, "inertia": list},
+    "encoder": {"enabled": bool, "lines": int, "quadrature": int, "velocity": str},
+}
+_COMMON_KEYS = {"gravity": list, "max_joint_velocity": float, "limit_tolerance": float}
+
+
+def default_sim_config_path() -> pathlib.Path:
+    """The suite's ``sim.yaml``: ``$MINJERK_CONFIG_DIR``, else the installed share of
+    puma_sim, else puma_description's config directory, else the source tree."""
+    candidates = []
+    env = os.environ.get("MINJERK_CONFIG_DIR")
+    if env:
+        candidates.append(pathlib.Path(env) / SIM_FILE)
+    for pkg in ("puma_sim", "puma_description"):
+        try:
+            from ament_index_python.packages import get_package_share_directory
+
+            candidates.append(pathlib.Path(get_package_share_directory(pkg)) / "config" / SIM_FILE)
+        except Exception:  # not installed, or no ament index on this path
+            pass
+    here = pathlib.Path(__file__).resolve()
+    candidates += [parent / "config" / SIM_FILE for parent in here.parents]
+    for c in candidates:
+        if c.exists():
+            return c
+    raise FileNotFoundError(f"cannot find config/{SIM_FILE}; set MINJERK_CONFIG_DIR")
+
+
+def _check_keys(where: str, raw, spec) -> None:
+    if not isinstance(raw, dict):
+        raise ValueError(f"{where}: expected a mapping, got {raw!r}")
+    missing = set(spec) - set(raw)
+    unknown = set(raw) - set(spec)
+    if missing or unknown:
+        raise ValueError(f"{where}: missing keys {sorted(missing)}, unknown keys {sorted(unknown)}")
+    for key, kind in spec.items():
+        value = raw[key]
+        if isinstance(kind, dict):
+            _check_keys(f"{where}.{key}", value, kind)
+        elif kind is float:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"{where}.{key}: expected a finite number, got {value!r}")
+        elif kind is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ValueError(f"{where}.{key}: expected an integer, got {value!r}")
+        elif not isinstance(value, kind):
+            raise ValueError(f"{where}.{key}: expected {kind.__name__}, got {value!r}")
+
+
+def validate_sim_config(cfg: dict) -> dict:
+    """Check a flat profile dict (as ``load_sim_config`` returns); raise ValueError naming the key."""
+    where = f"sim config ({cfg.get('source', '?')}, profile {cfg.get('profile', '?')})"
+    body = {k: v for k, v in cfg.items() if k not in ("profile", "source")}
+    _check_keys(where, body, {**_COMMON_KEYS, **_PROFILE_KEYS})
+    if len(cfg["gravity"]) != 3:
+        raise ValueError(f"{where}.gravity: need 3 components")
+    if cfg["max_joint_velocity"] <= 0 or cfg["limit_tolerance"] < 0:
+        raise ValueError(f"{where}: max_joint_velocity must be > 0 and limit_tolerance >= 0")
+    if cfg["friction"]["coulomb_tanh_width"] <= 0:
+        raise ValueError(f"{where}.friction.coulomb_tanh_width must be > 0 (rad/s)")
+    if cfg["actuator_lag"]["bandwidth_hz"] <= 0:
+        raise ValueError(f"{where}.actuator_lag.bandwidth_hz must be > 0")
+    if cfg["command_delay_steps"] < 0:
+        raise ValueError(f"{where}.command_delay_steps must be >= 0")
+    p = cfg["payload"]
+    if p["mass"] < 0 or len(p["com"]) != 3 or len(p["inertia"]) != 3 or min(p["inertia"]) < 0:
+        raise ValueError(f"{where}.payload: mass >= 0, com and inertia of 3 values, inertia >= 0")
+    e = cfg["encoder"]
+    if e["lines"] <= 0 or e["quadrature"] <= 0:
+        raise ValueError(f"{where}.encoder: lines and quadrature must be positive")
+    if e["velocity"] not in ("exact", "difference"):
+        raise ValueError(f"{where}.encoder.velocity must be 'exact' or 'difference', got {e['velocity']!r}")
+    return cfg
+
+
+def load_sim_config(path=None, profile: str | None = None) -> dict:
+    """One plant profile of ``config/sim.yaml`` as a flat dict.
+
+    Keys: ``profile``, ``source`` (the file), the ``common`` keys (``gravity``,
+    ``max_joint_velocity``, ``limit_tolerance``) and the profile's keys
+    (``armature``, ``friction``, ``saturation``, ``actuator_lag``,
+    ``command_delay_steps``, ``payload``, ``encoder``). ``profile`` defaults to
+    the file's ``default_profile``. The dict is a fresh copy: edit it freely.
+    """
+    path = pathlib.Path(path) if path else default_sim_config_path()
+    raw = yaml.safe_load(path.read_text())
+    if not isinstance(raw, dict) or "profiles" not in raw or "common" not in raw:
+        raise ValueError(f"{path}: expected top-level keys default_profile, common, profiles")
+    name = profile if profile is not None else raw.get("default_profile")
+    if name not in raw["profiles"]:
+        raise ValueError(f"{path}: no plant profile {name!r}; the file has {sorted(raw['profiles'])}")
+    cfg = {"profile": name, "source": str(path)}
+    cfg.update(copy.deepcopy(raw["common"]))
+    cfg.update(copy.deepcopy(raw["profiles"][name]))
+    return validate_sim_config(cfg)
+
+
+def default_urdf_path() -> pathlib.Path:
+    """``puma560.urdf`` of puma_description: the installed share directory, else the source tree."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        p = pathlib.Path(get_package_share_directory("puma_description")) / "urdf" / "puma560.urdf"
+        if p.exists():
+            return p
+    except Exception:  # not installed, or no ament index on this path
+        pass
+    from puma_description import generate_urdf
+
+    return generate_urdf.URDF_FILE
+
+
+def urdf_with_payload(urdf: str, mass: float, com, inertia, parent: str = "flange") -> str:
+    """``urdf`` with a rigid payload (``mass`` kg, COM ``com`` in ``parent``, principal
+    moments ``inertia`` about the COM along ``parent``'s axes) fixed to ``parent``."""
+    c = " ".join(repr(float(x)) for x in com)
+    ixx, iyy, izz = (repr(float(x)) for x in inertia)
+    extra = (
+        '  <link name="payload">\n'
+        "    <inertial>\n"
+        f'      <origin xyz="{c}" rpy="0 0 0"/>\n'
+        f'      <mass value="{float(mass)!r}"/>\n'
+        f'      <inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/>\n'
+        "    </inertial>\n"
+        "  </link>\n"
+        f'  <joint name="{parent}_to_payload" type="fixed">\n'
+        f'    <parent link="{parent}"/>\n    <child link="payload"/>\n'
+        '    <origin xyz="0 0 0" rpy="0 0 0"/>\n'
+        "  </joint>\n"
+    )
+    head, sep, tail = urdf.rpartition("</robot>")
+    if not sep:
+        raise ValueError("URDF has no </robot>")
+    return head + extra + sep + tail
+
+
+# ----------------------------------------------------------------------------- plant
+
+
+class PlantState(NamedTuple):
+    """What the plant's sensors report after a step (or reset).
+
+    ``t`` sim time (s); ``q``, ``qd`` joint positions (rad) and velocities
+    (rad/s) as the encoders see them (exact in ``ideal``); ``tau`` the torque
+    actually applied at the joints by the actuators (after delay, saturation
+    and lag; by the brake in ``brake()``), N m, friction not included (see
+    ``Plant.friction_torque``); ``limit_hit`` per joint: at or beyond a URDF
+    position limit.
+    """
+
+    t: float
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+    limit_hit: np.ndarray
+
+
+class Plant:
+    """PyBullet PUMA 560 with the actuator effects of one ``sim.yaml`` profile.
+
+    ``Plant(table, urdf_path, config, dt=1e-3, gui=False)``: ``table`` the
+    ``PumaTable`` (armature, friction, tau_max, joint names), ``urdf_path`` the
+    URDF PyBullet and Pinocchio load (``default_urdf_path()``), ``config`` a dict
+    from ``load_sim_config`` (``None``: the file's default profile). Starts at
+    ``q = 0``, at rest, ``t = 0``. Bad input raises ``ValueError``.
+    """
+
+    def __init__(self, table, urdf_path=None, config: dict | None = None, dt: float = 1e-3,
+                 gui: bool = False):
+        cfg = validate_sim_config(copy.deepcopy(config if config is not None else load_sim_config()))
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
+        self.config = cfg
+        self.profile = cfg["profile"]
+        self.dt = float(dt)
+        self.joint_names = tuple(table.joint_names)
+        self.n = n = len(self.joint_names)
+        self._client = None
+
+        urdf_path = pathlib.Path(urdf_path) if urdf_path else default_urdf_path()
+        text = urdf_path.read_text()
+        pay = cfg["payload"]
+        if pay["mass"] > 0:
+            text = urdf_with_payload(text, pay["mass"], pay["com"], pay["inertia"])
+
+        # Pinocchio copy of exactly what PyBullet integrates (payload included).
+        self.model = pin.buildModelFromXML(text)
+        self.model.gravity = pin.Motion(np.asarray(cfg["gravity"], dtype=float), np.zeros(3))
+        names = tuple(self.model.names[1:])
+        if names != self.joint_names or self.model.nq != n or self.model.nv != n:
+            raise ValueError(f"{urdf_path}: joints {names} do not match the table's {self.joint_names}")
+        self._data = self.model.createData()
+        self._model_ia = self.model.copy()
+        self._armature = np.asarray(table.armature, float) if cfg["armature"] else np.zeros(n)
+        self._model_ia.armature = self._armature.copy()
+        self._data_ia = self._model_ia.createData()
+        self.q_min = self.model.lowerPositionLimit.copy()
+        self.q_max = self.model.upperPositionLimit.copy()
+        self.tau_max = np.asarray(table.tau_max, float).copy()
+
+        fr = cfg["friction"]
+        self._viscous = np.asarray(table.viscous, float) if fr["viscous"] else np.zeros(n)
+        self._coulomb_pos = np.asarray(table.coulomb_pos, float) if fr["coulomb"] else np.zeros(n)
+        self._coulomb_neg = np.asarray(table.coulomb_neg, float) if fr["coulomb"] else np.zeros(n)
+        self._width = float(fr["coulomb_tanh_width"])
+        self._has_friction = bool(fr["viscous"] or fr["coulomb"])
+        self._check_friction_stiffness()
+
+        lag = cfg["actuator_lag"]
+        self._lag_gain = (1.0 - math.exp(-2.0 * math.pi * lag["bandwidth_hz"] * self.dt)) if lag["enabled"] else 1.0
+        self._saturate = bool(cfg["saturation"])
+        self._delay = int(cfg["command_delay_steps"])
+        enc = cfg["encoder"]
+        self._encoder = bool(enc["enabled"])
+        self.encoder_resolution = (2.0 * math.pi / (enc["lines"] * enc["quadrature"] * np.abs(np.asarray(table.G, float)))
+                                   if self._encoder else np.zeros(n))
+        self._velocity_difference = self._encoder and enc["velocity"] == "difference"
+        self._limit_tol = float(cfg["limit_tolerance"])
+
+        # PyBullet: own client, everything addressed by physicsClientId.
+        self._client = pb.connect(pb.GUI if gui else pb.DIRECT)
+        if self._client < 0:
+            raise RuntimeError("pybullet.connect failed (a second GUI in one process?)")
+        cid = self._client
+        pb.setGravity(*[float(g) for g in cfg["gravity"]], physicsClientId=cid)
+        pb.setTimeStep(self.dt, physicsClientId=cid)
+        flags = pb.URDF_USE_INERTIA_FROM_FILE
+        if pay["mass"] > 0:
+            with tempfile.TemporaryDirectory(prefix="puma_sim_") as tmp:
+                path = pathlib.Path(tmp) / "puma560_payload.urdf"
+                path.write_text(text)
+                self._body = pb.loadURDF(str(path), useFixedBase=True, flags=flags, physicsClientId=cid)
+        else:
+            self._body = pb.loadURDF(str(urdf_path), useFixedBase=True, flags=flags, physicsClientId=cid)
+        by_name = {}
+        for j in range(pb.getNumJoints(self._body, physicsClientId=cid)):
+            info = pb.getJointInfo(self._body, j, physicsClientId=cid)
+            by_name[info[1].decode()] = j
+        try:
+            self._idx = [by_name[name] for name in self.joint_names]
+        except KeyError as e:
+            raise ValueError(f"{urdf_path}: PyBullet found no joint {e}") from None
+        for link in range(-1, pb.getNumJoints(self._body, physicsClientId=cid)):
+            pb.changeDynamics(self._body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                              maxJointVelocity=float(cfg["max_joint_velocity"]), physicsClientId=cid)
+        pb.setJointMotorControlArray(self._body, self._idx, pb.VELOCITY_CONTROL, forces=[0.0] * n,
+                                     physicsClientId=cid)
+
+        self._t0 = 0.0
+        self._k = 0
+        self.reset(np.zeros(n))
+
+    # ------------------------------------------------------------------ helpers
+
+    def _check_friction_stiffness(self) -> None:
+        """Refuse friction that the explicit 1-step scheme cannot integrate stably."""
+        if not self._has_friction:
+            return
+        slope = self._viscous + np.maximum(self._coulomb_pos, self._coulomb_neg) / self._width
+        inertia = self._armature + np.diag(pin.crba(self.model, self._data, pin.neutral(self.model)))
+        ratio = self.dt * slope / inertia
+        if np.any(ratio >= 2.0):
+            j = int(np.argmax(ratio))
+            raise ValueError(
+                f"friction is too stiff for dt = {self.dt} s on {self.joint_names[j]}: "
+                f"dt * d(friction)/d(qd) / inertia = {ratio[j]:.3g} >= 2 (unstable). Enable the armature "
+                "(the wrist links alone are ~1e-3 kg m^2), widen coulomb_tanh_width or shorten dt")
+
+    def _vector(self, what: str, value, default=None) -> np.ndarray:
+        if value is None and default is not None:
+            return np.array(default, dtype=float)
+        try:
+            v = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{what} must be {self.n} numbers, got {value!r}") from None
+        if v.shape != (self.n,):
+            raise ValueError(f"{what} must have {self.n} values ({', '.join(self.joint_names)}), "
+                             f"got shape {v.shape}")
+        if not np.all(np.isfinite(v)):
+            bad = [self.joint_names[i] for i in np.flatnonzero(~np.isfinite(v))]
+            raise ValueError(f"{what} must be finite; NaN/inf at {bad}")
+        return v
+
+    def friction(self, qd) -> np.ndarray:
+        """Resisting friction torque ``f(qd)`` of the profile (N m): the joints get ``tau - f``.
+
+        ``f = B G^2 qd + |G| Tc(qd)`` with the Coulomb level ``|Tc+| |G|`` for qd > 0,
+        ``|Tc-| |G|`` for qd < 0 (roboticstoolbox ``Link.friction`` is ``-f`` for
+        ``|qd| >> width``), smoothed as ``tanh(qd / width)``.
+        """
+        qd = np.asarray(qd, dtype=float)
+        s = np.tanh(qd / self._width)
+        return self._viscous * qd + np.where(s > 0, self._coulomb_pos, self._coulomb_neg) * s
+
+    def _read(self):
+        states = pb.getJointStates(self._body, self._idx, physicsClientId=self._client)
+        return (np.array([s[0] for s in states], dtype=float),
+                np.array([s[1] for s in states], dtype=float))
+
+    def _advance(self, tau_bullet: np.ndarray) -> None:
+        pb.setJointMotorControlArray(self._body, self._idx, pb.TORQUE_CONTROL, forces=tau_bullet.tolist(),
+                                     physicsClientId=self._client)
+        pb.stepSimulation(physicsClientId=self._client)
+        self._q, self._qd = self._read()
+        self._k += 1
+        q_meas = self._quantise(self._q)
+        if self._velocity_difference:
+            self._qd_meas = (q_meas - self._q_meas) / self.dt
+        else:
+            self._qd_meas = self._qd
+        self._q_meas = q_meas
+
+    def _quantise(self, q: np.ndarray) -> np.ndarray:
+        if not self._encoder:
+            return q
+        return np.round(q / self.encoder_resolution) * self.encoder_resolution
+
+    def _set_actuator(self, tau: np.ndarray) -> None:
+        """Lag state and delay line at ``tau`` (clipped if the profile saturates)."""
+        if self._saturate:
+            tau = np.clip(tau, -self.tau_max, self.tau_max)
+        self._tau_act = tau.copy()
+        self._queue = collections.deque([tau.copy() for _ in range(self._delay)])
+
+    # ------------------------------------------------------------------ API
+
+    @property
+    def t(self) -> float:
+        return self._t0 + self._k * self.dt
+
+    @property
+    def state(self) -> PlantState:
+        """The sensed state (encoder-quantised when the profile says so)."""
+        return PlantState(self.t, self._q_meas.copy(), self._qd_meas.copy(), self._tau.copy(),
+                          self._limit_hit())
+
+    @property
+    def true_state(self) -> PlantState:
+        """The integrator's exact state (for tests and diagnostics; a real arm has none)."""
+        return PlantState(self.t, self._q.copy(), self._qd.copy(), self._tau.copy(), self._limit_hit())
+
+    @property
+    def friction_torque(self) -> np.ndarray:
+        """Torque friction exerted on the joints in the last step, ``-f(qd)`` (opposes motion)."""
+        return -self._f.copy()
+
+    @property
+    def bullet_torque(self) -> np.ndarray:
+        """Torque handed to PyBullet in the last step (armature-free model; internal)."""
+        return self._tau_bullet.copy()
+
+    def _limit_hit(self) -> np.ndarray:
+        return (self._q <= self.q_min + self._limit_tol) | (self._q >= self.q_max - self._limit_tol)
+
+    def reset(self, q, qd=None, *, tau=None, t: float | None = None) -> PlantState:
+        """Put the arm at ``q`` (within the URDF limits) with velocity ``qd`` (default 0).
+
+        ``tau``: the actuators' torque at reset (lag state and delay line;
+        default 0). ``t``: the new sim time; default: the clock keeps its value
+        (sim time never runs backwards unless asked).
+        """
+        q = self._vector("reset q", q)
+        qd = self._vector("reset qd", qd, default=np.zeros(self.n))
+        tau0 = self._vector("reset tau", tau, default=np.zeros(self.n))
+        out = (q < self.q_min) | (q > self.q_max)
+        if np.any(out):
+            bad = {self.joint_names[i]: float(q[i]) for i in np.flatnonzero(out)}
+            raise ValueError(f"reset q outside the joint limits {bad} (rad); limits "
+                             f"{np.round(self.q_min, 4).tolist()} .. {np.round(self.q_max, 4).tolist()}")
+        if t is not None:
+            if not math.isfinite(t):
+                raise ValueError(f"reset t must be finite, got {t!r}")
+            self._t0, self._k = float(t), 0
+        for j, i in enumerate(self._idx):
+            pb.resetJointState(self._body, i, float(q[j]), float(qd[j]), physicsClientId=self._client)
+        self._q, self._qd = self._read()
+        self._q_meas = self._quantise(self._q)
+        self._qd_meas = self._qd.copy()
+        self._set_actuator(tau0)
+        self._tau = self._tau_act.copy()
+        self._f = np.zeros(self.n)
+        self._tau_bullet = np.zeros(self.n)
+        self._q_hold = None
+        return self.state
+
+    def step(self, tau_cmd) -> PlantState:
+        """Apply the joint torque command ``tau_cmd`` (N m, ``n`` finite values) for one ``dt``."""
+        tau_cmd = self._vector("tau command", tau_cmd)
+        self._q_hold = None
+        if self._delay:
+            self._queue.append(tau_cmd)
+            tau_cmd = self._queue.popleft()
+        if self._saturate:
+            tau_cmd = np.clip(tau_cmd, -self.tau_max, self.tau_max)
+        self._tau_act = self._tau_act + self._lag_gain * (tau_cmd - self._tau_act)
+        tau = self._tau_act
+        q, qd = self._q, self._qd
+        f = self.friction(qd) if self._has_friction else np.zeros(self.n)
+        if self.config["armature"]:
+            qdd = pin.aba(self._model_ia, self._data_ia, q, qd, tau - f)
+            tau_bullet = pin.rnea(self.model, self._data, q, qd, qdd).copy()
+        else:
+            tau_bullet = tau - f
+        self._tau, self._f, self._tau_bullet = tau.copy(), f, tau_bullet
+        self._advance(tau_bullet)
+        return self.state
+
+    def brake(self) -> PlantState:
+        """One step of the ideal brake: stop dead, then hold the position of the first brake call."""
+        q, qd = self._q, self._qd
+        if self._q_hold is None:
+            self._q_hold = q.copy()
+        qdd = ((self._q_hold - q) / self.dt - qd) / self.dt
+        tau_bullet = pin.rnea(self.model, self._data, q, qd, qdd).copy()
+        f = self.friction(qd) if self._has_friction else np.zeros(self.n)
+        # the real joint torque: armature-laden dynamics, friction helping
+        tau = pin.rnea(self._model_ia, self._data_ia, q, qd, qdd) + f
+        self._set_actuator(tau)
+        self._tau, self._f, self._tau_bullet = tau.copy(), f, tau_bullet
+        self._advance(tau_bullet)
+        return self.state
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client (idempotent)."""
+        if self._client is not None:
+            try:
+                pb.disconnect(physicsClientId=self._client)
+            except pb.error:
+                pass
+            self._client = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
