@@ -1,0 +1,1 @@
+"""The minjerk command line (./minjerk) and its launch-less bringup."""

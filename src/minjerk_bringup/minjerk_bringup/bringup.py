@@ -1,0 +1,141 @@
+"""Launch-less bringup: the simulator, the controller and the planner as
+separate processes (or, with ``single_process``, three nodes on one executor).
+
+Stands in for ``ros2 launch``, which no registry here provides. Ctrl-C stops
+every process cleanly; if one dies, it says which and why, stops the rest and
+exits non-zero.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+
+from .common import config_dir, executable
+
+NODES = (
+    # (name, package, executable, params file)
+    ("puma_sim", "puma_sim", "puma_sim", "sim.yaml"),
+    ("ct_pid_controller", "ct_pid_controller", "ct_pid_controller", "controller.yaml"),
+    ("minjerk_planner", "minjerk_planner", "minjerk_planner", "planner.yaml"),
+)
+
+
+def overrides(plant: str | None, mode: str | None) -> dict[str, list[str]]:
+    """Per-node ``-p name:=value`` arguments for the command-line options."""
+    o: dict[str, list[str]] = {n[0]: [] for n in NODES}
+    if plant:
+        o["puma_sim"] += ["-p", f"profile:={plant}"]
+    if mode:
+        o["puma_sim"] += ["-p", f"mode:={mode}"]
+    return o
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list
+    popen: subprocess.Popen
+    log_path: str
+    log: object = field(repr=False, default=None)
+
+    def tail(self, n=20) -> str:
+        try:
+            with open(self.log_path, errors="replace") as f:
+                return "".join(f.readlines()[-n:])
+        except OSError:
+            return ""
+
+
+class Bringup:
+    """Start the suite's nodes; use as a context manager or call start()/stop()."""
+
+    def __init__(self, plant=None, mode=None, log_dir=None, echo=sys.stdout, extra=None):
+        self.plant, self.mode = plant, mode
+        self.log_dir = log_dir or tempfile.mkdtemp(prefix="minjerk-bringup-")
+        self.echo = echo
+        self.extra = extra or {}
+        self.children: list[Child] = []
+
+    def start(self):
+        cfg = config_dir()
+        ov = overrides(self.plant, self.mode)
+        for name, pkg, exe, params in NODES:
+            argv = [executable(pkg, exe), "--ros-args", "--params-file", str(cfg / params),
+                    *ov[name], *self.extra.get(name, [])]
+            log_path = os.path.join(self.log_dir, f"{name}.log")
+            log = open(log_path, "w")
+            popen = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+            self.children.append(Child(name, argv, popen, log_path, log))
+            if self.echo:
+                print(f"  {name:<18} pid {popen.pid:<7} {' '.join(argv[1:])}", file=self.echo)
+                print(f"  {'':<18} log {log_path}", file=self.echo)
+        return self
+
+    def dead(self) -> Child | None:
+        for c in self.children:
+            if c.popen.poll() is not None:
+                return c
+        return None
+
+    def stop(self, timeout=5.0):
+        for c in self.children:
+            if c.popen.poll() is None:
+                c.popen.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + timeout
+        for c in self.children:
+            try:
+                c.popen.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                c.popen.kill()
+                c.popen.wait()
+            if c.log:
+                c.log.close()
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+def why(child: Child) -> str:
+    rc = child.popen.returncode
+    reason = f"killed by signal {signal.Signals(-rc).name}" if rc < 0 else f"exited with code {rc}"
+    return f"{child.name} {reason}; last lines of {child.log_path}:\n{child.tail()}"
+
+
+def run(args) -> int:
+    if args.single_process:
+        from .single import run_single_process
+
+        return run_single_process(args)
+    print(f"minjerk bringup: plant {args.plant}, mode {args.mode}, "
+          f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, discovery LOCALHOST")
+    b = Bringup(plant=args.plant, mode=args.mode)
+    stop = {"flag": False}
+
+    def _on_signal(signum, frame):
+        stop["flag"] = True
+
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
+    b.start()
+    print("running; Ctrl-C stops all")
+    try:
+        while not stop["flag"]:
+            d = b.dead()
+            if d is not None:
+                print(f"minjerk bringup: {why(d)}", file=sys.stderr)
+                print("stopping the others", file=sys.stderr)
+                b.stop()
+                return 1
+            time.sleep(0.1)
+    finally:
+        b.stop()
+    print("minjerk bringup: all stopped")
+    return 0

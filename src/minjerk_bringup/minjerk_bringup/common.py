@@ -1,0 +1,73 @@
+"""Shared pieces of the command line: paths, argument parsing of vectors and goals."""
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+
+import numpy as np
+
+VECTOR_OPTIONS = ("--start-joints", "--goal-joints", "--goal-p", "--goal-n", "--goal-o", "--goal-a")
+
+# The paper's Section 6 move (wrist-centre positions, orientation held).
+PAPER_START = dict(p=(0.0, 0.4, 0.2), n=(0.0, 0.0, -1.0), o=(-1.0, 0.0, 0.0), a=(0.0, 1.0, 0.0))
+PAPER_GOAL = dict(p=(0.4, 0.4, -0.2), n=(0.0, 0.0, -1.0), o=(-1.0, 0.0, 0.0), a=(0.0, 1.0, 0.0))
+
+
+def config_dir() -> pathlib.Path:
+    from puma_description import default_config_dir
+
+    root = os.environ.get("MINJERK_ROOT")
+    if root and (pathlib.Path(root) / "config").is_dir():
+        return pathlib.Path(root) / "config"
+    return default_config_dir()
+
+
+def executable(package: str, name: str) -> str:
+    from ament_index_python.packages import get_package_prefix
+
+    return str(pathlib.Path(get_package_prefix(package)) / "lib" / package / name)
+
+
+def join_vector_args(argv):
+    """Let ``--goal-p -0.2,0.4,0`` work: argparse takes '-0.2,...' for an option."""
+    out, it = [], iter(argv)
+    for a in it:
+        if a in VECTOR_OPTIONS:
+            nxt = next(it, None)
+            out.append(a if nxt is None else f"{a}={nxt}")
+        else:
+            out.append(a)
+    return out
+
+
+def vector(text: str) -> np.ndarray:
+    try:
+        return np.array([float(x) for x in text.replace(" ", "").split(",") if x != ""])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def add_goal_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--kind", default="", help="minmax_jerk | min_energy | cartesian_triangular | "
+                   "cartesian_constant_velocity (default: the planner's default_kind)")
+    p.add_argument("--start-joints", type=vector, help="q1,...,q6 (rad)")
+    p.add_argument("--goal-joints", type=vector, help="q1,...,q6 (rad)")
+    for k, what in (("p", "position x,y,z (m)"), ("n", "normal n (column 1 of R)"),
+                    ("o", "orientation o (column 2 of R)"), ("a", "approach a (column 3 of R)")):
+        p.add_argument(f"--goal-{k}", type=vector, help=f"goal {what}")
+    p.add_argument("--duration", type=float, default=0.0, help="T (s); 0 = the minimum time T_min")
+    p.add_argument("--dt", type=float, default=0.0, help="sample period (s); 0 = the default")
+    p.add_argument("--configuration", default="",
+                   help='IK configuration, e.g. "right up noflip"; default: nearest the start')
+
+
+def goal_pose(args):
+    pose = (args.goal_p, args.goal_n, args.goal_o, args.goal_a)
+    given = [v is not None for v in pose]
+    if not any(given):
+        return None
+    if not all(given):
+        missing = [f"--goal-{k}" for k, g in zip("pnoa", given) if not g]
+        raise ValueError(f"a goal pose needs --goal-p, --goal-n, --goal-o and --goal-a; missing {', '.join(missing)}")
+    return pose
