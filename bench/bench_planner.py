@@ -13,6 +13,9 @@ Prints markdown tables (goals: bench/README.md):
 2. 10,000 random motions (q0, qf uniform within the table's joint limits):
    one vectorised call (``t_min`` + closed-form peaks, optionally 100 samples
    per motion) vs a Python loop of Ruckig ``calculate()`` calls.
+1b. The same from a goal pose: ``planning.plan(MotionRequest(..., goal_pose=(p, n, o, a)))``
+   (IK + timing + profile) for the paper's Section 6 move, against Ruckig on the
+   joint motion to our IK solution.
 3. Ruckig's time-optimal duration / our ``t_min`` over the same random motions.
 
 The per-plan call goes through ``plan_joints(kind, q0, qf, dt)``: if
@@ -172,7 +175,7 @@ def bench_single(repeats, dt=1e-3):
             f"Ruckig's samples from our minmax_jerk samples: position {dev[0]:.1e} rad, velocity "
             f"{dev[1]:.1e}, acceleration {dev[2]:.1e} (relative to their peaks).")
 
-    print(f"### 1. One 6-joint rest-to-rest plan, sampled at {1 / dt:.0f} Hz "
+    print(f"### 1a. One 6-joint rest-to-rest plan to a joint goal, sampled at {1 / dt:.0f} Hz "
           f"(median of {repeats} repeats)\n")
     print(f"Move: q0 = {np.round(q0, 3).tolist()}, qf = {np.round(qf, 3).tolist()} rad. "
           f"Ruckig: table v_max, a_max; max_jerk = (1 + {JERK_SLACK:g}) 32 |S_i| / T^3 with "
@@ -183,6 +186,77 @@ def bench_single(repeats, dt=1e-3):
         print(f"| {name} | {T:.4f} | {n} | {fmt_t(tt)} | {t_ruckig / tt:.1f}x |")
     print()
     print(note + "\n")
+
+
+# --------------------------------------------------------------------------- 1b. one plan from a pose goal
+# The paper's Section 6 move (Paul's p, n, o, a in the base frame): start = IK of SEC6_START
+# in SEC6_CONFIGURATION, goal pose SEC6_GOAL with the same orientation, duration 1.8 s.
+SEC6_NOA = ((0.0, 0.0, -1.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+SEC6_START, SEC6_GOAL = (0.0, 0.4, 0.2), (0.4, 0.4, -0.2)
+SEC6_CONFIGURATION, SEC6_DURATION = "right up flip", 1.8
+
+
+def bench_single_pose(repeats, dt=1e-3):
+    """``planning.plan`` from a goal pose (IK + timing + profile) vs Ruckig on the joint motion."""
+    try:
+        from minjerk_planner import kinematics
+        from minjerk_planner.planning import MotionRequest, plan
+        from minjerk_planner.planning import plan_joints as planning_plan_joints
+    except ImportError as e:
+        print(f"### 1b. Pose goal: skipped (minjerk_planner.planning / kinematics: {e})\n")
+        return
+    n, o, a = SEC6_NOA
+    q0, _ = kinematics.ikine(kinematics.pose_from_pnoa(SEC6_START, n, o, a), TABLE,
+                             configuration=SEC6_CONFIGURATION)
+    goal = (SEC6_GOAL, n, o, a)
+    T = SEC6_DURATION
+
+    def req(kind):
+        return MotionRequest(start_joints=q0, kind=kind, sample_period=dt, goal_pose=goal, duration=T,
+                             configuration=SEC6_CONFIGURATION)
+
+    rows, plans = [], {}
+    for kind in KINDS:
+        r = req(kind)
+        plans[kind] = p = plan(r, TABLE)
+        tt = median_time(lambda: plan(r, TABLE), repeats)
+        rows.append((f"ours `{kind}`: `plan()` from the goal pose (IK + timing + profile)", p.duration,
+                     len(p.time), tt))
+        qf = p.q[-1].copy()
+        tj = median_time(lambda: planning_plan_joints(kind, q0, qf, dt, TABLE, duration=T), repeats)
+        rows.append((f"ours `{kind}`: `plan_joints()` to that IK solution (no IK)", p.duration,
+                     len(p.time), tj))
+    qf = plans[MINMAX_JERK].q[-1]
+    jerk = peak_jerk(MINMAX_JERK, qf - q0, T)
+    otg, inp, traj = ruckig_objects(ruckig_jerk(jerk))
+    inp.current_position = q0
+    inp.target_position = qf
+    bb = plans[MINMAX_JERK]
+    t_ruckig = median_time(lambda: ruckig_plan_sampled(otg, inp, traj, bb.time), repeats)
+    t_calc = median_time(lambda: otg.calculate(inp, traj), repeats)
+    rows.append(("Ruckig: calculate() + at_time() per sample (joint goal = our IK solution)",
+                 traj.duration, len(bb.time), t_ruckig))
+    rows.append(("Ruckig: calculate() alone (no samples)", traj.duration, 0, t_calc))
+    pr, vr, ar = ruckig_plan_sampled(otg, inp, traj, bb.time)
+    dev = (np.abs(pr - bb.q).max(), np.abs(vr - bb.qd).max() / np.abs(bb.qd).max(),
+           np.abs(ar - bb.qdd).max() / np.abs(bb.qdd).max())
+
+    print(f"### 1b. One 6-joint plan from a pose goal (IK, timing, profile), sampled at {1 / dt:.0f} Hz "
+          f"(median of {repeats} repeats)\n")
+    print(f"The paper's Section 6 move: start = IK of p = {SEC6_START} in \"{SEC6_CONFIGURATION}\" "
+          f"= {np.round(q0, 3).tolist()} rad; goal p = {SEC6_GOAL}, n = {n}, o = {o}, a = {a}, the same "
+          f"configuration; duration {T} s (T_min: `minmax_jerk` {plans[MINMAX_JERK].t_min:.4f} s, "
+          f"`min_energy` {plans[MIN_ENERGY].t_min:.4f} s). Ruckig has no IK: it gets our IK solution "
+          f"qf = {np.round(qf, 3).tolist()} rad, the table's v_max, a_max and max_jerk = "
+          f"(1 + {JERK_SLACK:g}) 32 |S_i| / T^3 at T = {T} s = {np.round(jerk, 3).tolist()} rad/s^3.\n")
+    print("| planner | duration [s] | samples | time per plan | Ruckig (calculate + samples) / this |")
+    print("|---|---:|---:|---:|---:|")
+    for name, d, m, tt in rows:
+        print(f"| {name} | {d:.4f} | {m} | {fmt_t(tt)} | {t_ruckig / tt:.1f}x |")
+    print()
+    print(f"Ruckig duration {traj.duration:.6f} s vs our {T} s. Max deviation of Ruckig's samples from "
+          f"our minmax_jerk samples: position {dev[0]:.1e} rad, velocity {dev[1]:.1e}, acceleration "
+          f"{dev[2]:.1e} (relative to their peaks).\n")
 
 
 # --------------------------------------------------------------------------- 2./3. random motions
@@ -325,6 +399,7 @@ def main():
           f"{getattr(ruckig, '__version__', '?')}, {os.cpu_count()} CPUs (shared); "
           f"planner: {PLANNER_NAME}. Times: time.perf_counter, medians.\n")
     bench_single(a.repeats)
+    bench_single_pose(a.repeats)
     bench_random(a.motions, a.batch_repeats, a.seed)
     print(f"_total bench time {time.perf_counter() - t0:.1f} s_")
 
