@@ -36,15 +36,14 @@ PARAMETERS = {
 def to_joint_trajectory(p: MotionPlan, joint_names) -> JointTrajectory:
     msg = JointTrajectory()
     msg.joint_names = list(joint_names)
-    sec = np.floor(p.time).astype(np.int64)
-    nsec = np.round((p.time - sec) * 1e9).astype(np.int64)
-    carry = nsec >= 1_000_000_000
-    sec, nsec = sec + carry, np.where(carry, nsec - 1_000_000_000, nsec)
-    q, qd, qdd = p.q.tolist(), p.qd.tolist(), p.qdd.tolist()
+    ns = np.round(p.time * 1e9).astype(np.int64)
+    sec, nsec = np.divmod(ns, 1_000_000_000)
+    # One constructor call per point is the floor with the public message API;
+    # tolist() and zip keep the rest of the loop out of numpy scalars.
     msg.points = [
-        JointTrajectoryPoint(positions=q[k], velocities=qd[k], accelerations=qdd[k],
-                             time_from_start=Duration(sec=int(sec[k]), nanosec=int(nsec[k])))
-        for k in range(len(q))
+        JointTrajectoryPoint(positions=q, velocities=qd, accelerations=qdd,
+                             time_from_start=Duration(sec=s, nanosec=n))
+        for q, qd, qdd, s, n in zip(p.q.tolist(), p.qd.tolist(), p.qdd.tolist(), sec.tolist(), nsec.tolist())
     ]
     return msg
 

@@ -89,6 +89,17 @@ def sample_times(duration: float, dt: float) -> np.ndarray:
     return t
 
 
+def with_breakpoints(t: np.ndarray, breaks: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Add the profile's switch times to the samples.
+
+    Between its switches the bang-bang jerk profile is one cubic, so a quintic
+    Hermite interpolation of (q, q', q'') between samples (as the controller
+    does) reproduces it exactly at any sample period once the switches are knots.
+    """
+    missing = [b for b in breaks if np.min(np.abs(t - b)) > tol]
+    return np.sort(np.concatenate([t, missing])) if missing else t
+
+
 def _validate_common(req: MotionRequest, table):
     n = table.n
     if req.kind not in KINDS:
@@ -161,6 +172,8 @@ def _plan_joint(kind, q0, qf, duration, dt, table, configuration) -> MotionPlan:
         z = np.zeros((1, table.n))
         return MotionPlan(kind, table.joint_names, t, q0[None, :].copy(), z, z.copy(), z.copy(), 0.0, 0.0,
                           tmin_j, z[0], z[0], z[0], configuration, "already at the goal: nothing to do")
+    if kind == profiles.MINMAX_JERK:
+        t = with_breakpoints(t, T * np.array([0.25, 0.75]))
     r = profiles.evaluate(kind, S, T, t)
     pk = profiles.peaks(kind, S, T)
     return MotionPlan(kind, table.joint_names, t, q0 + r.q, r.qd, r.qdd, r.qddd, T, tmin, tmin_j,
