@@ -19,7 +19,7 @@ from .common import config_dir, executable
 
 NODES = (
     # (name, package, executable, params file)
-    ("puma_sim", "puma_sim", "puma_sim", "sim.yaml"),
+    ("puma_sim", "puma_sim", "puma_sim", "puma_sim.yaml"),
     ("ct_pid_controller", "ct_pid_controller", "ct_pid_controller", "controller.yaml"),
     ("minjerk_planner", "minjerk_planner", "minjerk_planner", "planner.yaml"),
 )
@@ -57,6 +57,7 @@ class Bringup:
     def __init__(self, plant=None, mode=None, log_dir=None, echo=sys.stdout, extra=None):
         self.plant, self.mode = plant, mode
         self.log_dir = log_dir or tempfile.mkdtemp(prefix="minjerk-bringup-")
+        os.makedirs(self.log_dir, exist_ok=True)
         self.echo = echo
         self.extra = extra or {}
         self.children: list[Child] = []

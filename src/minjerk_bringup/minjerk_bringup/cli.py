@@ -3,6 +3,9 @@
   plan      plan offline with the core (no ROS graph); --json / --csv
   call      call the running planner's service and print the response
   planner   start the planner node with config/planner.yaml
+  bringup   start simulator, controller and planner (launch-less); Ctrl-C stops all
+  errors    print the controller's tracking error at a chosen rate
+  reproduce the paper's Section 6 experiment: figures, table, results, MCAP
 """
 from __future__ import annotations
 
@@ -37,6 +40,29 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the service (and motion)")
 
     sub.add_parser("planner", help="start the minjerk_planner node (config/planner.yaml)")
+
+    b = sub.add_parser("bringup", help="start puma_sim, ct_pid_controller and minjerk_planner")
+    b.add_argument("--plant", choices=("ideal", "realistic"), default=None,
+                   help="plant profile (default: config/sim.yaml's)")
+    b.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
+                   help="simulator mode (default: config/sim.yaml's)")
+    b.add_argument("--single-process", action="store_true",
+                   help="run the three nodes in this process on one executor")
+
+    e = sub.add_parser("errors", help="print /ct_pid_controller/tracking_error")
+    e.add_argument("--rate", type=float, default=10.0, help="lines per second (default 10)")
+    e.add_argument("--count", type=int, default=0, help="stop after this many lines (0 = until Ctrl-C)")
+    e.add_argument("--json", action="store_true", help="one JSON object per line")
+
+    r = sub.add_parser("reproduce", help="the paper's Section 6 experiment (make demo)")
+    r.add_argument("--kinds", default=",".join(("minmax_jerk", "min_energy", "cartesian_triangular",
+                                                 "cartesian_constant_velocity")),
+                   help="comma-separated kinds (default: all four)")
+    r.add_argument("--duration", type=float, default=1.8, help="T (s) of every motion (default 1.8, the paper's)")
+    r.add_argument("--plant", default="realistic", help="ideal | realistic (default realistic)")
+    r.add_argument("--out", default="results", help="output directory (default results/)")
+    r.add_argument("--dt", type=float, default=0.001, help="trajectory sample period (s)")
+    r.add_argument("--hold", type=float, default=0.5, help="hold at the goal after each motion (s of sim time)")
     return ap
 
 
@@ -52,6 +78,18 @@ def main(argv=None) -> int:
         return client.run(args)
     if args.command == "planner":
         _exec_node("minjerk_planner", "minjerk_planner", "planner.yaml")
+    if args.command == "bringup":
+        from . import bringup
+
+        return bringup.run(args)
+    if args.command == "errors":
+        from . import watch
+
+        return watch.run_errors(args)
+    if args.command == "reproduce":
+        from . import reproduce
+
+        return reproduce.run(args)
     return 2
 
 
