@@ -72,12 +72,30 @@ class Proc:
             self.popen.wait(5)
 
 
+def _claim_domain():
+    """A domain no other test run on this machine holds: an flock per domain id."""
+    import fcntl
+
+    for domain in _domains:
+        f = open(f"/tmp/minjerk-ros-domain-{domain}.lock", "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        _domains.remove(domain)
+        _domains.append(domain)  # reuse last: DDS needs a moment to forget a domain
+        return domain, f
+    raise RuntimeError("all ROS domains 1..100 are held by other test runs")
+
+
 @pytest.fixture
 def ros_domain(monkeypatch):
     """A private ROS domain for this test; sets ROS_DOMAIN_ID for us and our children."""
-    domain = _domains.pop()
+    domain, lock = _claim_domain()
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
-    return domain
+    yield domain
+    lock.close()
 
 
 @pytest.fixture

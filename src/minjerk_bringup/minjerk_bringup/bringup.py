@@ -30,6 +30,11 @@ def overrides(plant: str | None, mode: str | None) -> dict[str, list[str]]:
     o: dict[str, list[str]] = {n[0]: [] for n in NODES}
     if plant:
         o["puma_sim"] += ["-p", f"profile:={plant}"]
+    if plant == "ideal":
+        # The ideal plant has no rotor inertia and no friction: the controller's
+        # exact model has none either (compensating the realistic plant's 0.19 kg m^2
+        # of wrist armature on a 1e-3 kg m^2 wrist would be 100x too much gain).
+        o["ct_pid_controller"] += ["-p", "armature_compensation:=false", "-p", "friction_compensation:=false"]
     if mode:
         o["puma_sim"] += ["-p", f"mode:={mode}"]
     return o
