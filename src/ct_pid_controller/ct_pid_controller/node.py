@@ -205,7 +205,8 @@ class CtPidControllerNode(Node):
         self._state_names = None
 
         self.cmd_pub = self.create_publisher(JointState, p["effort_command_topic"], 10)
-        self.err_pub = self.create_publisher(TrackingError, "~/tracking_error", 10)
+        # Deep history: a recorder that falls a few hundred ticks behind must not lose any.
+        self.err_pub = self.create_publisher(TrackingError, "~/tracking_error", 1000)
         self.sum_pub = self.create_publisher(MotionSummary, "~/motion_summary", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, p["joint_states_topic"], self.on_joint_state, 10)
