@@ -1,0 +1,485 @@
+"""ROS-free logic of the ``puma_sim`` node: commands, stepping, braking, counters.
+
+``SimStepper`` owns a ``Plant`` and decides, for every ``/effort_command`` and
+every realtime tick, whether and how the plant steps. The node (``node.py``)
+only converts messages and calls it; everything here imports and tests
+without rclpy (``test/test_stepping.py``).
+
+Sim time is an integer number of nanoseconds, ``stamp_ns``, advanced by
+``dt_ns = round(dt * 1e9)`` per step, so that lockstep stamps match exactly
+(no float round-off between the sim's stamp and the controller's echo).
+
+Modes
+-----
+``lockstep``
+    The state with stamp ``t_k`` waits for one command stamped ``t_k``; a valid
+    one is applied for one step (``stamp_ns`` becomes ``t_{k+1}``); a command
+    stamped for another state is ignored (``ignored_commands``); an invalid one
+    is rejected. Without commands nothing steps: sim time stands still and the
+    arm stays where it is (no brake needed).
+``realtime``
+    ``tick(now)`` is called by a wall-clock timer at 1/dt; each tick steps once
+    with the latest valid torque held (zero-order hold). A tick with no fresh
+    command since the previous one counts as ``missing_commands``; a command
+    answering an older state than the latest published one counts as
+    ``late_commands``; wall-clock gaps of more than 1.5 dt between ticks count
+    the skipped periods as ``overruns``. The arm is braked (``Plant.brake()``,
+    position held) before the first command, after a reset until the next
+    command, and when no valid command came for ``command_timeout`` s; a valid
+    command releases the brake.
+
+In both modes an exception from the plant while stepping is caught, counted
+(``faults``) and answered with a brake step; the brake stays on until the next
+valid command.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+MODES = ("lockstep", "realtime")
+REJECT_REASONS = ("non_finite", "length", "names")
+NS = 1_000_000_000
+
+# Diagnostic levels (diagnostic_msgs/DiagnosticStatus OK, WARN, ERROR).
+OK, WARN, ERROR = 0, 1, 2
+
+
+def dt_to_ns(dt: float) -> int:
+    """``dt`` (s) as an integer number of nanoseconds; refuses a dt that is not a whole ns."""
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
+    ns = round(dt * 1e9)
+    if ns < 1 or abs(ns - dt * 1e9) > 1e-3:
+        raise ValueError(f"dt = {dt!r} s is not a whole number of nanoseconds (stamps are integer ns)")
+    return int(ns)
+
+
+def ns_to_stamp(ns: int) -> tuple[int, int]:
+    """(sec, nanosec) of a builtin_interfaces/Time."""
+    return divmod(int(ns), NS)
+
+
+def stamp_to_ns(sec: int, nanosec: int) -> int:
+    return int(sec) * NS + int(nanosec)
+
+
+class CommandError(ValueError):
+    """A command the sim refuses; ``reason`` is one of ``REJECT_REASONS``."""
+
+    def __init__(self, reason: str, message: str):
+        super().__init__(message)
+        self.reason = reason
+
+
+class CommandValidator:
+    """Turns (names, efforts) of a command into the torque vector in plant joint order.
+
+    ``names`` empty: ``efforts`` are in the plant's joint order. Otherwise every
+    plant joint must appear exactly once, in any order, with one effort each.
+    Raises ``CommandError`` (reason ``length``, ``names`` or ``non_finite``).
+    The name-to-index permutation of the last name list is cached.
+    """
+
+    def __init__(self, joint_names):
+        self.joint_names = tuple(joint_names)
+        self.n = len(self.joint_names)
+        self._index = {name: i for i, name in enumerate(self.joint_names)}
+        self._last_names: list | None = None
+        self._last_perm: np.ndarray | None = None
+
+    def _perm(self, names) -> np.ndarray:
+        if self._last_names is not None and names == self._last_names:
+            return self._last_perm
+        unknown = [x for x in names if x not in self._index]
+        if unknown:
+            raise CommandError("names", f"unknown joint names {unknown}; the sim's joints are "
+                                        f"{list(self.joint_names)}")
+        if len(set(names)) != len(names):
+            dup = sorted({x for x in names if list(names).count(x) > 1})
+            raise CommandError("names", f"duplicate joint names {dup}")
+        if len(names) != self.n:
+            missing = [x for x in self.joint_names if x not in names]
+            raise CommandError("length", f"{len(names)} joints named, missing {missing}; a command "
+                                         f"sets all {self.n} joints")
+        perm = np.array([self._index[x] for x in names], dtype=np.intp)
+        self._last_names, self._last_perm = list(names), perm
+        return perm
+
+    def __call__(self, names, efforts) -> np.ndarray:
+        try:
+            e = np.array(efforts, dtype=float)
+        except (TypeError, ValueError):
+            raise CommandError("non_finite", f"effort is not numeric: {efforts!r}") from None
+        if e.ndim != 1:
+            raise CommandError("length", f"effort must be a flat list, got shape {e.shape}")
+        if len(names) == 0:
+            if e.size != self.n:
+                raise CommandError("length", f"effort has {e.size} values and no names; need {self.n} "
+                                             f"({', '.join(self.joint_names)})")
+            tau = e
+        else:
+            if len(names) != e.size:
+                raise CommandError("length", f"{len(names)} names but {e.size} efforts")
+            perm = self._perm(names)
+            tau = np.empty(self.n)
+            tau[perm] = e
+        if not np.isfinite(tau).all():
+            bad = [self.joint_names[i] for i in np.flatnonzero(~np.isfinite(tau))]
+            raise CommandError("non_finite", f"effort must be finite; NaN/inf at {bad}")
+        return tau
+
+
+class Throttle:
+    """At most one message per ``key`` every ``period`` s; counts what it suppressed."""
+
+    def __init__(self, period: float):
+        self.period = float(period)
+        self._last: dict = {}
+        self._suppressed: dict = {}
+
+    def __call__(self, key, now: float):
+        """``None`` to stay quiet, else the number of messages suppressed since the last one."""
+        last = self._last.get(key)
+        if last is not None and now - last < self.period:
+            self._suppressed[key] = self._suppressed.get(key, 0) + 1
+            return None
+        self._last[key] = now
+        return self._suppressed.pop(key, 0)
+
+
+@dataclass
+class Counters:
+    """Everything the node reports on /diagnostics (cumulative since start)."""
+
+    steps: int = 0                  # plant steps (commanded + braked)
+    brake_steps: int = 0            # of which braked
+    accepted_commands: int = 0      # valid commands (lockstep: applied)
+    rejected_non_finite: int = 0
+    rejected_length: int = 0
+    rejected_names: int = 0
+    ignored_commands: int = 0       # lockstep: valid, but stamped for another state
+    late_commands: int = 0          # realtime: answering an older state than the latest published
+    missing_commands: int = 0       # realtime: ticks without a fresh command (torque held)
+    overruns: int = 0               # realtime: timer periods skipped (wall clock)
+    brake_events: int = 0           # times the brake engaged
+    limit_hits: int = 0             # joint arrivals at a position limit
+    faults: int = 0                 # exceptions caught while handling a command or a tick
+    resets: int = 0
+    rejected_resets: int = 0
+
+    @property
+    def rejected_commands(self) -> int:
+        return self.rejected_non_finite + self.rejected_length + self.rejected_names
+
+    def as_dict(self) -> dict:
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d["rejected_commands"] = self.rejected_commands
+        return d
+
+
+def _log_nothing(level: int, text: str) -> None:
+    pass
+
+
+@dataclass
+class _Window:
+    wall: float
+    stamp_ns: int
+    rejected: int
+    limit_hits: int
+    faults: int
+
+
+class SimStepper:
+    """The simulator's decisions, without ROS: see the module docstring.
+
+    ``log(level, text)`` receives throttled messages (levels ``OK``/``WARN``/``ERROR``
+    mean info/warn/error). ``clock`` is the wall clock used when a method is not
+    given ``now`` (monotonic seconds).
+    """
+
+    def __init__(self, plant, mode: str = "lockstep", *, command_timeout: float = 0.1,
+                 log=None, throttle_period: float = 2.0, clock=time.monotonic):
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if not (math.isfinite(command_timeout) and command_timeout > 0):
+            raise ValueError(f"command_timeout must be > 0 s, got {command_timeout!r}")
+        self.plant = plant
+        self.mode = mode
+        self.lockstep = mode == "lockstep"
+        self.n = plant.n
+        self.joint_names = tuple(plant.joint_names)
+        self.dt_ns = dt_to_ns(plant.dt)
+        self.command_timeout = float(command_timeout)
+        self.validator = CommandValidator(self.joint_names)
+        self.counters = Counters()
+        self.log = log or _log_nothing
+        self.throttle = Throttle(throttle_period)
+        self.clock = clock
+        self.state = plant.state
+        self.stamp_ns = int(round(self.state.t * 1e9))
+        self.braking = False
+        self.brake_reason = ""
+        self.last_error = ""
+        self._at_limit = np.zeros(self.n, dtype=bool)
+        self._tau_hold: np.ndarray | None = None
+        self._last_good_wall: float | None = None
+        self._fresh = False
+        self._last_tick_wall: float | None = None
+        self._window: _Window | None = None
+        if not self.lockstep:
+            self._engage_brake("waiting for the first command", count=False)
+
+    # ------------------------------------------------------------------ helpers
+
+    def _say(self, key, level: int, text: str, now: float | None = None) -> None:
+        suppressed = self.throttle(key, self.clock() if now is None else now)
+        if suppressed is None:
+            return
+        if suppressed:
+            text += f" ({suppressed} similar suppressed)"
+        self.log(level, text)
+
+    def _engage_brake(self, reason: str, count: bool = True) -> None:
+        if not self.braking:
+            self.braking = True
+            if count:
+                self.counters.brake_events += 1
+        self.brake_reason = reason
+
+    def _release_brake(self, now) -> None:
+        if self.braking:
+            self._say("brake_release", OK, f"brake released ({self.brake_reason}): commands resumed", now)
+        self.braking = False
+        self.brake_reason = ""
+
+    def _after_step(self, state, now) -> None:
+        self.state = state
+        self.stamp_ns += self.dt_ns
+        self.counters.steps += 1
+        hit = state.limit_hit
+        if hit.any() or self._at_limit.any():
+            new = hit & ~self._at_limit
+            if new.any():
+                self.counters.limit_hits += int(new.sum())
+                names = [self.joint_names[i] for i in np.flatnonzero(new)]
+                q = {self.joint_names[i]: round(float(state.q[i]), 4) for i in np.flatnonzero(new)}
+                self._say("limit", WARN, f"joint position limit reached: {names} at {q} rad "
+                                         f"(t = {self.stamp_ns / NS:.3f} s)", now)
+            self._at_limit = hit.copy()
+
+    def _brake_step(self, now) -> bool:
+        """One brake step; False if even the brake failed (state not advanced)."""
+        try:
+            state = self.plant.brake()
+        except Exception as e:  # noqa: BLE001 - nothing may crash the node
+            self.counters.faults += 1
+            self.last_error = f"brake failed: {type(e).__name__}: {e}"
+            self._say("brake_fault", ERROR, self.last_error, now)
+            return False
+        self.counters.brake_steps += 1
+        self._after_step(state, now)
+        return True
+
+    def _step(self, tau: np.ndarray, now) -> tuple[bool, bool]:
+        """(state advanced, plant step succeeded); a failed step is answered with a brake step."""
+        try:
+            state = self.plant.step(tau)
+        except Exception as e:  # noqa: BLE001 - nothing may crash the node
+            return self.fault(f"plant step failed: {type(e).__name__}: {e}", now), False
+        self._after_step(state, now)
+        return True, True
+
+    def _reject(self, err: CommandError, now) -> None:
+        setattr(self.counters, f"rejected_{err.reason}", getattr(self.counters, f"rejected_{err.reason}") + 1)
+        self.last_error = f"rejected command ({err.reason}): {err}"
+        then = "the state is not stepped" if self.lockstep else (
+            "the last valid torque is held" if self._tau_hold is not None and not self.braking
+            else "the arm stays braked")
+        self._say(("reject", err.reason), WARN,
+                  f"{self.last_error} ({self.counters.rejected_commands} rejected so far; {then})", now)
+
+    # ------------------------------------------------------------------ API
+
+    def fault(self, what: str, now: float | None = None) -> bool:
+        """Something went wrong (an exception): count it, log it, brake one step.
+
+        Returns whether the state advanced (i.e. there is a new state to publish).
+        """
+        now = self.clock() if now is None else now
+        self.counters.faults += 1
+        self.last_error = what
+        self._engage_brake(f"fault: {what}")
+        self._say("fault", ERROR, f"{what}; braking (position held) until the next valid command", now)
+        return self._brake_step(now)
+
+    def command(self, names, efforts, stamp_ns: int, now: float | None = None) -> bool:
+        """Handle one effort command; True when the state advanced (publish it)."""
+        now = self.clock() if now is None else now
+        try:
+            tau = self.validator(names, efforts)
+        except CommandError as e:
+            self._reject(e, now)
+            return False
+        if self.lockstep:
+            if stamp_ns != self.stamp_ns:
+                self.counters.ignored_commands += 1
+                self._say("ignored", OK, f"ignored a command stamped {stamp_ns / NS:.9f} s: the current "
+                                         f"state is {self.stamp_ns / NS:.9f} s "
+                                         f"({self.counters.ignored_commands} ignored so far)", now)
+                return False
+            self.counters.accepted_commands += 1
+            advanced, ok = self._step(tau, now)
+            if ok:
+                self._release_brake(now)
+            return advanced
+        # realtime: hold it for the next ticks
+        self.counters.accepted_commands += 1
+        if stamp_ns < self.stamp_ns:
+            self.counters.late_commands += 1
+        self._tau_hold = tau
+        self._last_good_wall = now
+        self._fresh = True
+        self._release_brake(now)
+        return False
+
+    def tick(self, now: float | None = None) -> bool:
+        """One realtime timer tick: step once (held torque, or brake). True if the state advanced."""
+        now = self.clock() if now is None else now
+        if self._last_tick_wall is not None:
+            gap = now - self._last_tick_wall
+            period = self.dt_ns / NS
+            if gap > 1.5 * period:
+                self.counters.overruns += int(round(gap / period)) - 1
+        self._last_tick_wall = now
+        if not self.braking and (self._last_good_wall is None
+                                 or now - self._last_good_wall > self.command_timeout):
+            self._engage_brake(f"no valid command for {self.command_timeout:g} s")
+            self._say("timeout", WARN, f"no valid /effort_command for more than {self.command_timeout:g} s: "
+                                       "braking, position held", now)
+        if self.braking:
+            self._fresh = False
+            return self._brake_step(now)
+        if not self._fresh:
+            self.counters.missing_commands += 1
+        self._fresh = False
+        return self._step(self._tau_hold, now)[0]
+
+    def check_positions(self, positions) -> np.ndarray:
+        """``positions`` as a vector if it is a valid reset target, else ValueError saying why."""
+        try:
+            q = np.array(positions, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"positions must be {self.n} numbers, got {positions!r}") from None
+        if q.shape != (self.n,):
+            raise ValueError(f"positions must have {self.n} values ({', '.join(self.joint_names)}), "
+                             f"got {q.size}")
+        if not np.isfinite(q).all():
+            bad = [self.joint_names[i] for i in np.flatnonzero(~np.isfinite(q))]
+            raise ValueError(f"positions must be finite; NaN/inf at {bad}")
+        lo, hi = np.asarray(self.plant.q_min), np.asarray(self.plant.q_max)
+        out = (q < lo) | (q > hi)
+        if out.any():
+            bad = ", ".join(f"{self.joint_names[i]} = {q[i]:.6g} not in [{lo[i]:.6g}, {hi[i]:.6g}]"
+                            for i in np.flatnonzero(out))
+            raise ValueError(f"positions outside the joint limits (rad): {bad}")
+        return q
+
+    def reset(self, positions, now: float | None = None) -> tuple[bool, str]:
+        """Put the arm at ``positions``, at rest. Returns (success, message).
+
+        The reset state gets the next stamp (t + dt), so commands computed for
+        the state before the reset no longer match (lockstep) or count as late
+        (realtime). In realtime the arm is braked at the new position until the
+        next valid command.
+        """
+        now = self.clock() if now is None else now
+        try:
+            q = self.check_positions(positions)
+        except ValueError as e:
+            self.counters.rejected_resets += 1
+            self._say("reset_rejected", WARN, f"reset refused: {e}", now)
+            return False, f"reset refused: {e}"
+        stamp = self.stamp_ns + self.dt_ns
+        try:
+            state = self.plant.reset(q, t=stamp / NS)
+        except Exception as e:  # noqa: BLE001
+            self.counters.rejected_resets += 1
+            self.fault(f"plant reset failed: {type(e).__name__}: {e}", now)
+            return False, f"reset failed: {type(e).__name__}: {e}"
+        self.state = state
+        self.stamp_ns = stamp
+        self._at_limit = state.limit_hit.copy()
+        self.counters.resets += 1
+        if self.lockstep:
+            self._release_brake(now)
+        else:
+            self._tau_hold = None
+            self._fresh = False
+            self._last_good_wall = None
+            self.braking = False
+            self._engage_brake("reset: waiting for a command", count=False)
+        msg = (f"arm at {np.round(q, 6).tolist()} rad, at rest, t = {stamp / NS:.6f} s")
+        self._say("reset", OK, f"reset: {msg}", now)
+        return True, msg
+
+    # ------------------------------------------------------------------ reporting
+
+    def at_limit(self) -> list:
+        return [self.joint_names[i] for i in np.flatnonzero(self._at_limit)]
+
+    def diagnostics(self, now: float | None = None) -> tuple[int, str, list]:
+        """(level, message, [(key, value-string), ...]) for one DiagnosticStatus.
+
+        Level: ERROR while braked after a fault; WARN while braked otherwise, while
+        a joint is at a limit, or if commands were rejected or limits reached
+        since the previous report; else OK.
+        """
+        now = self.clock() if now is None else now
+        c = self.counters
+        w = self._window
+        self._window = _Window(now, self.stamp_ns, c.rejected_commands, c.limit_hits, c.faults)
+        if w is None or now <= w.wall:
+            rtf = float("nan")
+            new_rej = c.rejected_commands
+            new_lim = c.limit_hits
+            new_faults = c.faults
+        else:
+            rtf = (self.stamp_ns - w.stamp_ns) / NS / (now - w.wall)
+            new_rej = c.rejected_commands - w.rejected
+            new_lim = c.limit_hits - w.limit_hits
+            new_faults = c.faults - w.faults
+        at_limit = self.at_limit()
+        parts = [f"{self.mode}, {c.steps} steps, t = {self.stamp_ns / NS:.3f} s"]
+        level = OK
+        if self.braking:
+            level = ERROR if self.brake_reason.startswith("fault") else WARN
+            parts.append(f"BRAKING ({self.brake_reason})")
+        if at_limit:
+            level = max(level, WARN)
+            parts.append(f"at position limit: {', '.join(at_limit)}")
+        if new_lim:
+            level = max(level, WARN)
+            parts.append(f"{new_lim} limit hits since the last report")
+        if new_rej:
+            level = max(level, WARN)
+            parts.append(f"{new_rej} commands rejected since the last report")
+        if new_faults:
+            level = max(level, WARN)
+            parts.append(f"{new_faults} faults since the last report")
+        values = [
+            ("mode", self.mode),
+            ("profile", str(getattr(self.plant, "profile", ""))),
+            ("sim_time", f"{self.stamp_ns / NS:.9f}"),
+            ("realtime_factor", f"{rtf:.3f}"),
+            ("braking", str(self.braking).lower()),
+            ("brake_reason", self.brake_reason),
+            ("joints_at_limit", ",".join(at_limit)),
+        ]
+        values += [(k, str(v)) for k, v in c.as_dict().items()]
+        values.append(("last_error", self.last_error))
+        return level, "; ".join(parts), values

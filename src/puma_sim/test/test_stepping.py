@@ -1,0 +1,308 @@
+"""SimStepper (the node's decisions) on the real PyBullet plant, without rclpy."""
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from puma_description import load_table
+from puma_sim.plant import Plant, default_urdf_path, load_sim_config
+from puma_sim.stepping import (ERROR, OK, WARN, CommandError, CommandValidator, SimStepper, Throttle,
+                               dt_to_ns, ns_to_stamp, stamp_to_ns)
+
+TABLE = load_table()
+URDF = default_urdf_path()
+NAMES = list(TABLE.joint_names)
+Q0 = np.array([0.1, 0.6, -0.9, 0.2, 0.5, -0.3])
+MS = 1_000_000  # dt = 1 ms in ns
+
+
+class Wall:
+    """A settable wall clock, so that timeouts are tested without sleeping."""
+
+    def __init__(self, t=100.0):
+        self.t = t
+
+    def __call__(self):
+        return self.t
+
+
+@pytest.fixture
+def make():
+    plants = []
+
+    def _make(mode="lockstep", profile="ideal", q0=Q0, **kw):
+        plant = Plant(TABLE, URDF, load_sim_config(profile=profile), dt=1e-3)
+        plants.append(plant)
+        plant.reset(q0)
+        logs = []
+        st = SimStepper(plant, mode, log=lambda lvl, text: logs.append((lvl, text)), **kw)
+        st.logs = logs
+        return st
+
+    yield _make
+    for p in plants:
+        p.close()
+
+
+MODEL = pin.buildModelFromUrdf(str(URDF))
+DATA = MODEL.createData()
+
+
+def gravity(q):
+    return pin.rnea(MODEL, DATA, np.asarray(q, float), np.zeros(6), np.zeros(6)).copy()
+
+
+# ---------------------------------------------------------------- small pieces
+
+
+def test_stamps_are_integer_nanoseconds():
+    assert dt_to_ns(1e-3) == MS and dt_to_ns(0.0005) == 500_000
+    assert ns_to_stamp(3 * 10**9 + 7) == (3, 7) and stamp_to_ns(3, 7) == 3 * 10**9 + 7
+    for bad in (0.0, -1e-3, float("nan"), 1.5e-10):
+        with pytest.raises(ValueError, match="dt"):
+            dt_to_ns(bad)
+
+
+def test_validator_orders_by_name_and_refuses_bad_commands():
+    v = CommandValidator(NAMES)
+    tau = np.arange(6.0)
+    assert np.array_equal(v(NAMES, tau), tau)
+    assert np.array_equal(v([], tau), tau), "no names: the sim's joint order"
+    rev = NAMES[::-1]
+    assert np.array_equal(v(rev, tau[::-1]), tau)
+    assert np.array_equal(v(rev, tau[::-1]), tau), "cached permutation"
+    cases = [
+        (NAMES, [1.0, float("nan"), 0, 0, 0, 0], "non_finite", "joint_2"),
+        (NAMES, [0, 0, 0, float("inf"), 0, 0], "non_finite", "joint_4"),
+        (NAMES, [0.0] * 5, "length", "6 names but 5 efforts"),
+        ([], [0.0] * 7, "length", "7 values"),
+        (NAMES[:5], [0.0] * 5, "length", "missing \\['joint_6'\\]"),
+        (NAMES[:5] + ["elbow"], [0.0] * 6, "names", "unknown joint names \\['elbow'\\]"),
+        (NAMES[:5] + ["joint_1"], [0.0] * 6, "names", "duplicate"),
+    ]
+    for names, eff, reason, text in cases:
+        with pytest.raises(CommandError, match=text) as e:
+            v(names, eff)
+        assert e.value.reason == reason
+
+
+def test_throttle_counts_what_it_suppresses():
+    th = Throttle(2.0)
+    assert th("a", 0.0) == 0
+    assert th("a", 1.0) is None and th("a", 1.5) is None
+    assert th("b", 1.5) == 0, "keys are independent"
+    assert th("a", 2.1) == 2
+
+
+# ---------------------------------------------------------------- lockstep
+
+
+def test_lockstep_steps_once_per_matching_command(make):
+    st = make()
+    assert st.stamp_ns == 0 and not st.braking
+    q = st.state.q.copy()
+    assert st.command(NAMES, gravity(q), 0) is True
+    assert st.stamp_ns == MS and st.counters.steps == 1
+    # answering the old state again (e.g. a re-published one): ignored, no step
+    assert st.command(NAMES, gravity(q), 0) is False
+    assert st.command(NAMES, gravity(q), 5 * MS) is False
+    assert st.stamp_ns == MS and st.counters.ignored_commands == 2 and st.counters.steps == 1
+    for _ in range(499):
+        assert st.command(NAMES, gravity(st.state.q), st.stamp_ns)
+    assert st.stamp_ns == 500 * MS and st.counters.accepted_commands == 500
+    assert np.max(np.abs(st.state.q - Q0)) < 1e-9, "gravity compensation holds the ideal arm"
+    assert np.allclose(st.state.tau, gravity(st.state.q), atol=1e-9)
+
+
+def test_lockstep_rejects_bad_commands_without_stepping(make):
+    st = make()
+    before = st.state
+    bad = [(NAMES, [float("nan")] * 6), (NAMES, [0.0] * 3), (["a", "b", "c", "d", "e", "f"], [0.0] * 6)]
+    for names, eff in bad:
+        assert st.command(names, eff, 0) is False
+    c = st.counters
+    assert (c.rejected_non_finite, c.rejected_length, c.rejected_names) == (1, 1, 1)
+    assert c.rejected_commands == 3 and c.steps == 0 and st.stamp_ns == 0
+    assert np.array_equal(st.state.q, before.q) and np.array_equal(st.plant.state.q, before.q)
+    assert all(lvl == WARN for lvl, _ in st.logs) and "not stepped" in st.logs[0][1]
+    assert st.command(NAMES, gravity(Q0), 0), "still serving"
+    level, message, values = st.diagnostics()
+    d = dict(values)
+    assert level == WARN and "3 commands rejected" in message
+    assert d["rejected_commands"] == "3" and d["rejected_names"] == "1" and d["steps"] == "1"
+
+
+def test_lockstep_is_deterministic(make):
+    rng = np.random.default_rng(3)
+    wiggle = rng.normal(scale=2.0, size=(300, 6))
+
+    def run():
+        st = make(profile="realistic")
+        out = []
+        for w in wiggle:
+            st.command(NAMES, gravity(st.state.q) + w, st.stamp_ns)
+            out.append(np.concatenate([st.state.q, st.state.qd, st.state.tau]))
+        return np.array(out)
+
+    a, b = run(), run()
+    assert a.tobytes() == b.tobytes()
+    assert np.ptp(a[:, 0]) > 0, "the wiggle moves the arm"
+
+
+class FailingPlant:
+    """The real plant, whose step() raises once on demand (fault injection)."""
+
+    def __init__(self, plant):
+        self._plant = plant
+        self.fail_next = False
+
+    def __getattr__(self, name):
+        return getattr(self._plant, name)
+
+    def step(self, tau):
+        if self.fail_next:
+            self.fail_next = False
+            raise RuntimeError("injected")
+        return self._plant.step(tau)
+
+
+def test_a_plant_exception_brakes_and_the_node_keeps_serving(make):
+    base = make()
+    plant = FailingPlant(base.plant)
+    for mode in ("lockstep", "realtime"):
+        logs = []
+        st = SimStepper(plant, mode, log=lambda lvl, text: logs.append((lvl, text)))
+        wall = 10.0
+        st.command(NAMES, gravity(st.state.q), st.stamp_ns, wall)
+        if mode == "realtime":
+            st.tick(wall)
+        plant.fail_next = True
+        stamp = st.stamp_ns
+        stepped = (st.command(NAMES, gravity(st.state.q), st.stamp_ns, wall) if mode == "lockstep"
+                   else st.tick(wall + 1e-3))
+        assert stepped and st.stamp_ns == stamp + MS, "a brake step instead"
+        assert st.braking and st.brake_reason.startswith("fault") and st.counters.faults == 1
+        assert st.counters.brake_steps == 1 and np.max(np.abs(st.state.qd)) < 1e-12
+        assert any(lvl == ERROR and "injected" in text for lvl, text in logs)
+        assert st.diagnostics(wall)[0] == ERROR
+        if mode == "realtime":
+            st.tick(wall + 2e-3)
+            assert st.braking, "stays braked until a valid command"
+        st.command(NAMES, gravity(st.state.q), st.stamp_ns, wall + 3e-3)
+        if mode == "realtime":
+            st.tick(wall + 3e-3)
+        assert not st.braking
+
+
+# ---------------------------------------------------------------- realtime
+
+
+def test_realtime_holds_torque_counts_and_brakes_on_timeout(make):
+    wall = Wall()
+    st = make("realtime", command_timeout=0.05, clock=wall)
+    assert st.braking and "first command" in st.brake_reason
+    # before any command: ticks brake, the arm does not move
+    for _ in range(20):
+        wall.t += 1e-3
+        assert st.tick()
+    assert np.max(np.abs(st.state.q - Q0)) < 1e-12 and st.counters.brake_events == 0
+    # commands: released, torque held between commands
+    st.command(NAMES, gravity(st.state.q), st.stamp_ns)
+    assert not st.braking
+    for k in range(30):
+        wall.t += 1e-3
+        if k % 3 == 0:
+            st.command(NAMES, gravity(st.state.q), st.stamp_ns)
+        st.tick()
+    assert st.counters.missing_commands == 20, "two ticks in three had no fresh command"
+    assert st.counters.brake_steps == 20
+    # a command for an older state is used but counted late
+    st.command(NAMES, gravity(st.state.q), st.stamp_ns - 3 * MS)
+    assert st.counters.late_commands == 1
+    # bad commands keep the last good torque
+    st.command(NAMES, [float("nan")] * 6, st.stamp_ns)
+    wall.t += 1e-3
+    st.tick()
+    assert st.counters.rejected_non_finite == 1 and not st.braking
+    assert np.allclose(st.state.tau, gravity(st.state.q), atol=1e-6)
+    # silence: after command_timeout the brake engages and holds the position exactly
+    for _ in range(60):
+        wall.t += 1e-3
+        st.tick()
+    assert st.braking and st.counters.brake_events == 1 and "no valid command" in st.brake_reason
+    assert any(lvl == WARN and "braking" in text for lvl, text in st.logs)
+    held = st.state.q.copy()
+    for _ in range(200):
+        wall.t += 1e-3
+        st.tick()
+    assert np.array_equal(st.state.q, held) and np.max(np.abs(st.state.qd)) < 1e-12
+    level, message, values = st.diagnostics()
+    assert level == WARN and "BRAKING" in message and dict(values)["braking"] == "true"
+    # a wall-clock gap counts the skipped periods
+    wall.t += 5e-3
+    st.tick()
+    assert st.counters.overruns == 4
+
+
+def test_realtime_timeout_without_any_command_is_not_an_event(make):
+    wall = Wall()
+    st = make("realtime", command_timeout=0.01, clock=wall)
+    for _ in range(50):
+        wall.t += 1e-3
+        st.tick()
+    assert st.braking and st.counters.brake_events == 0 and st.counters.missing_commands == 0
+
+
+# ---------------------------------------------------------------- reset, limits
+
+
+def test_reset_good_and_bad(make):
+    for mode in ("lockstep", "realtime"):
+        st = make(mode)
+        st.command(NAMES, gravity(Q0), st.stamp_ns)
+        stamp = st.stamp_ns
+        target = [0.5, 1.0, -1.0, 0.3, -0.4, 2.0]
+        ok, msg = st.reset(target)
+        assert ok and "at rest" in msg
+        assert np.allclose(st.state.q, target) and np.all(st.state.qd == 0)
+        assert st.stamp_ns == stamp + MS, "the reset state has the next stamp"
+        assert math.isclose(st.plant.state.t, st.stamp_ns / 1e9)
+        if mode == "lockstep":
+            assert not st.command(NAMES, gravity(Q0), stamp), "a command for the old state is ignored"
+        else:
+            assert st.braking, "realtime: braked at the new pose until the next command"
+        for bad, text in [([0.0] * 5, "6 values"), ([0.0, float("nan"), 0, 0, 0, 0], "joint_2"),
+                          ([0.0, 0.0, 0.0, 0.0, 3.0, 0.0], "joint_5 = 3 not in"), ("abc", "numbers")]:
+            ok, msg = st.reset(bad)
+            assert not ok and text in msg, msg
+        assert np.allclose(st.state.q, target), "a refused reset changes nothing"
+        assert st.counters.resets == 1 and st.counters.rejected_resets == 4
+
+
+def test_limit_hits_are_counted_and_reported(make):
+    st = make(q0=[0.0, 0.6, -0.9, 0.0, 1.6, 0.0])
+    push = 5.0 * np.eye(6)[4]   # drive joint_5 into its +100 deg stop
+    for _ in range(400):
+        st.command(NAMES, gravity(st.state.q) + push, st.stamp_ns)
+        if st.counters.limit_hits:
+            break
+    assert st.counters.limit_hits == 1 and st.at_limit() == ["joint_5"]
+    assert any(lvl == WARN and "joint_5" in text for lvl, text in st.logs)
+    level, message, values = st.diagnostics()
+    assert level == WARN and "joint_5" in message and dict(values)["joints_at_limit"] == "joint_5"
+    for _ in range(20):  # staying at the limit is one hit
+        st.command(NAMES, gravity(st.state.q) + push, st.stamp_ns)
+    assert st.counters.limit_hits == 1
+
+
+def test_diagnostics_ok_when_quiet(make):
+    st = make()
+    for _ in range(10):
+        st.command(NAMES, gravity(st.state.q), st.stamp_ns)
+    st.diagnostics(1.0)
+    level, message, values = st.diagnostics(2.0)
+    d = dict(values)
+    assert level == OK and message.startswith("lockstep, 10 steps")
+    assert d["mode"] == "lockstep" and d["profile"] == "ideal" and d["braking"] == "false"
+    assert d["sim_time"] == "0.010000000" and d["realtime_factor"] == "0.000"
