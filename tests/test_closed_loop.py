@@ -127,7 +127,7 @@ def test_second_trajectory_mid_motion_replaces(suite):
     first = s.PlanMotion.Request(goal_joints=(q0 + 0.3).tolist(), start_joints=q0.tolist(), kind="min_energy",
                                  duration=2.0, sample_period=0.001, execute=True)
     n_sum = len(s.summaries)
-    assert s.call(s.plan_cli, first, 20, b).success
+    assert s.execute(first, b).success
     s.spin_until(lambda: any(w[1] > 0.3 for w in s.errors[-5:]), 60, "the first motion to run", b)
     # Plan the second from the first's current desired state (the documented policy)
     t_now = s.errors[-1][1]
@@ -137,7 +137,7 @@ def test_second_trajectory_mid_motion_replaces(suite):
     q_mid = p1.q[min(int(round(t_now / 0.001)) + 50, len(p1.q) - 1)]
     second = s.PlanMotion.Request(goal_joints=q0.tolist(), start_joints=q_mid.tolist(), kind="minmax_jerk",
                                   sample_period=0.001, execute=True)
-    assert s.call(s.plan_cli, second, 20, b).success
+    assert s.execute(second, b).success
     s.spin_until(lambda: len(s.summaries) >= n_sum + 2, 120, "both summaries", b)
     outcomes = [m.outcome for m in s.summaries[n_sum:]]
     assert outcomes[:2] == ["replaced", "completed"], outcomes
@@ -154,8 +154,8 @@ def test_killing_the_controller_brakes_the_sim(suite):
     s.spin_until(lambda: len(states) > 10, 20, "joint states", b)
     q_now = np.array(states[-1].position)
     goal = np.clip(q_now + 0.4, TABLE.q_min, TABLE.q_max)
-    resp = s.call(s.plan_cli, s.PlanMotion.Request(goal_joints=goal.tolist(), start_joints=q_now.tolist(),
-                                                   kind="min_energy", duration=2.0, execute=True), 20, b)
+    resp = s.execute(s.PlanMotion.Request(goal_joints=goal.tolist(), start_joints=q_now.tolist(),
+                                          kind="min_energy", duration=2.0), b)
     assert resp.success, resp.message
     time.sleep(0.7)
     ctrl = next(c for c in b.children if c.name == "ct_pid_controller")

@@ -85,10 +85,13 @@ def test_execute_publishes_trajectory(planner, rclpy_node, start_joints):
     rclpy_node.create_subscription(JointTrajectory, "/minjerk_planner/joint_trajectory", got.append, 10)
     rclpy_node.create_subscription(String, "/minjerk_planner/trajectory_kind", kinds.append, 10)
     cli = _client(rclpy_node)
-    # let the subscriptions match the node's publishers before asking
-    spin_until(rclpy_node, lambda: rclpy_node.count_publishers("/minjerk_planner/joint_trajectory") > 0, 10)
-    resp = _call(rclpy_node, cli, start_joints=start_joints.tolist(), kind="min_energy", execute=True,
-                 **_paper_goal())
+    fields = dict(start_joints=start_joints.tolist(), kind="min_energy", execute=True, **_paper_goal())
+    resp = _call(rclpy_node, cli, **fields)
+    # Until the planner has discovered our subscription it refuses to publish into the void.
+    while not resp.success and "nothing subscribes" in resp.message:
+        assert not got
+        spin_until(rclpy_node, lambda: False, timeout=0.2)
+        resp = _call(rclpy_node, cli, **fields)
     assert resp.success, resp.message
     assert spin_until(rclpy_node, lambda: got and kinds, timeout=10), "trajectory not received"
     assert kinds[-1].data == "min_energy"

@@ -84,7 +84,10 @@ class Session:
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._subs = []
+        needed = ("/ct_pid_controller/tracking_error", "/ct_pid_controller/motion_summary")
         for topic, module, name in self.TOPICS:
+            if recorder is None and topic not in needed:
+                continue  # not recording: take only what the metrics need
             cls = getattr(importlib.import_module(module), name)
             if recorder is not None:
                 recorder.add_topic(topic, type_name_of(cls))
@@ -124,6 +127,19 @@ class Session:
         self.spin_until(fut.done, timeout, f"{client.srv_name}", bringup)
         return fut.result()
 
+    def execute(self, request, bringup, timeout=30):
+        """Call plan_motion with execute; retry while the planner has not yet
+        discovered the controller's subscription (it refuses rather than publish
+        into the void)."""
+        request.execute = True
+        deadline = time.monotonic() + timeout
+        while True:
+            resp = self.call(self.plan_cli, request, timeout, bringup)
+            if resp.success or "nothing subscribes" not in resp.message or time.monotonic() > deadline:
+                return resp
+            t_retry = time.monotonic() + 0.2
+            self.spin_until(lambda: time.monotonic() > t_retry, 5, "discovery", bringup)
+
     def close(self):
         self.executor.remove_node(self.node)
         self.node.destroy_node()
@@ -145,7 +161,7 @@ def run_kind(s: Session, kind, q0, args, bringup, log):
                                 goal_o=list(PAPER_GOAL["o"]), goal_a=list(PAPER_GOAL["a"]),
                                 kind=kind, duration=args.duration, sample_period=args.dt,
                                 configuration=CONFIGURATION, start_joints=q0.tolist(), execute=True)
-    resp = s.call(s.plan_cli, plan, 30, bringup)
+    resp = s.execute(plan, bringup)
     if not resp.success:
         raise RuntimeError(f"the planner refused {kind}: {resp.message}")
     s.spin_until(lambda: len(s.summaries) > n_summaries, 60 + 30 * resp.duration,

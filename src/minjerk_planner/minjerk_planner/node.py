@@ -120,6 +120,11 @@ class PlannerNode(Node):
         resp.peak_jerk = p.peak_jerk.tolist()
         resp.configuration = p.configuration
         if req.execute:
+            if self.traj_pub.get_subscription_count() == 0:
+                resp.success = False
+                resp.message = (f"planned, but nothing subscribes to {self.traj_pub.topic_name} yet, so nothing "
+                                "would execute it: is the controller running? (not published)")
+                return resp
             self.kind_pub.publish(String(data=p.kind))
             self.traj_pub.publish(resp.trajectory)
             resp.message += "; published for execution"
