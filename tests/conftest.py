@@ -146,3 +146,7 @@ def spin_until(node, predicate, timeout=10.0, step=0.02):
         return bool(predicate())
     finally:
         executor.remove_node(node)
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: a long run (the full experiment); make test still runs it")
