@@ -171,7 +171,7 @@ def run_kind(s: Session, kind, q0, args, bringup, log):
     s.spin_until(lambda: s.last_stamp >= t_end + args.hold, 60, f"the {args.hold} s hold after {kind}", bringup)
     window = s.errors[first_error:]
     log(f"  {kind:<28} T = {resp.duration:.3f} s (T_min {resp.t_min:.3f} s), outcome {summary.outcome}, "
-        f"max|e2| {1e3 * summary.max_abs_error[JOINT]:.3f} mrad")
+        f"max|e2| while moving {1e3 * summary.max_abs_error[JOINT]:.3f} mrad")
     return resp, summary, window, t_end
 
 
@@ -253,12 +253,25 @@ def figures(out: pathlib.Path, plans: dict, results: dict) -> dict:
             ax.annotate(f"constant velocity: impulses of ±{peak:.3g} at the ends (off scale)",
                         xy=(0.02, 0.03), xycoords="axes fraction", fontsize=7)
         made[fname] = _finish(fig, ax, title, "time (s)", ylabel, out / fname)
-    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+    smooth = [k for k in results if k != "cartesian_constant_velocity"]
+    zoom = bool(smooth) and len(smooth) < len(results)
+    fig, axes = plt.subplots(2 if zoom else 1, 1, figsize=(7, 6.4 if zoom else 4.2), dpi=110, squeeze=False)
+    ax = axes[0, 0]
+    t_last = max(r["_series"][0].max() for r in results.values())
     for kind, r in results.items():
         rel, e2 = r["_series"]
         ax.plot(rel, 1e3 * e2, STYLES[kind], label=LABELS[kind], lw=1.2)
-    ax.axvline(0.0, color="0.7", lw=0.8)
-    ax.set_xlim(-0.1, max(r["_series"][0].max() for r in results.values()))
+        if zoom and kind in smooth:
+            axes[1, 0].plot(rel, 1e3 * e2, STYLES[kind], lw=1.2)
+    for a in axes[:, 0]:
+        a.axvline(0.0, color="0.7", lw=0.8)
+        a.set_xlim(-0.1, t_last)
+    if zoom:
+        z = axes[1, 0]
+        z.set_title("the smooth trajectories, zoomed", fontsize=9)
+        z.set_xlabel("time since the motion started (s)")
+        z.set_ylabel("position error (mrad)")
+        z.grid(True, lw=0.4, alpha=0.6)
     made["fig5_error.png"] = _finish(fig, ax, "Figure 5: joint 2 on-line position error (computed torque/PID)",
                                      "time since the motion started (s)", "position error (mrad)",
                                      out / "fig5_error.png")
