@@ -13,7 +13,7 @@ Three processes on a private ROS domain (loopback discovery, from scripts/env.sh
 The planner requests are the paper's Section 6 move: start = IK of
 p = (0, 0.4, 0.2), n = (0, 0, -1), o = (-1, 0, 0), a = (0, 1, 0) in
 "right up flip"; goal pose p = (0.4, 0.4, -0.2), same orientation; kinds
-``minmax_jerk`` and ``min_energy``; duration 1.8 s; sample period 0.01 s (the
+``minmax_jerk`` and ``min_energy``; duration 1.8 s; sample period 0.05 s (37 points), 0.01 s (the
 node's default, 181 points) and 0.001 s (1801 points). After the warm-ups the
 calls alternate (one Trigger call, then one call of each planner case, per
 round; the 1 kHz cases, ~30 ms each, only in every third round by default), so
@@ -54,7 +54,7 @@ N, O, A = (0.0, 0.0, -1.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
 CONFIGURATION = "right up flip"
 DURATION = 1.8
 KINDS = ("minmax_jerk", "min_energy")
-SAMPLE_PERIODS = (0.01, 0.001)
+SAMPLE_PERIODS = (0.05, 0.01, 0.001)
 GOAL_MS = 1.0
 
 
