@@ -41,9 +41,14 @@ def _call(node, cli, **fields):
     req = PlanMotion.Request()
     for k, v in fields.items():
         setattr(req, k, v)
-    fut = cli.call_async(req)
-    assert spin_until(node, fut.done, timeout=20), "no response"
-    return fut.result()
+    # A response can be lost while the server has not yet matched our reader
+    # (DDS discovery race): planning is idempotent, so ask again.
+    for _ in range(3):
+        fut = cli.call_async(req)
+        if spin_until(node, fut.done, timeout=7):
+            return fut.result()
+        cli.remove_pending_request(fut)
+    raise AssertionError("no response to three requests")
 
 
 def _paper_goal(**extra):

@@ -122,23 +122,51 @@ class Session:
                 raise RuntimeError(why(bringup.dead()))
             self.executor.spin_once(timeout_sec=0.01)
 
-    def call(self, client, request, timeout, bringup):
-        fut = client.call_async(request)
-        self.spin_until(fut.done, timeout, f"{client.srv_name}", bringup)
-        return fut.result()
+    def call(self, client, request, timeout, bringup, attempts=3):
+        """A service call that survives DDS's discovery race: a response can be lost
+        when the server has not yet matched this client's reader, so an unanswered
+        (idempotent) request is sent again."""
+        for attempt in range(attempts):
+            fut = client.call_async(request)
+            try:
+                self.spin_until(fut.done, timeout / attempts, f"{client.srv_name}", bringup)
+                return fut.result()
+            except TimeoutError:
+                client.remove_pending_request(fut)
+                if attempt == attempts - 1:
+                    raise
 
-    def execute(self, request, bringup, timeout=30):
-        """Call plan_motion with execute; retry while the planner has not yet
-        discovered the controller's subscription (it refuses rather than publish
-        into the void)."""
-        request.execute = True
+    def _started_since(self, n_errors):
+        return any(w[1] >= 0 for w in self.errors[n_errors:])
+
+    def execute(self, request, bringup, timeout=30, pickup=0.3):
+        """Plan with execute and make sure the controller picked the trajectory up.
+
+        The planner refuses to publish while nothing subscribes to its trajectory
+        topic; a subscriber it matched may still not be the controller (a recorder),
+        so if no tick of the new trajectory shows up within ``pickup`` s of sim time,
+        the (deterministic) plan is executed again, at most three times. Requires
+        the tracking_error subscription of this session.
+        """
         deadline = time.monotonic() + timeout
-        while True:
+        for _ in range(3):
+            n_errors, t_call = len(self.errors), self.last_stamp
+            request.execute = True
             resp = self.call(self.plan_cli, request, timeout, bringup)
-            if resp.success or "nothing subscribes" not in resp.message or time.monotonic() > deadline:
+            if not resp.success:
+                if "nothing subscribes" in resp.message and time.monotonic() < deadline:
+                    t_retry = time.monotonic() + 0.2
+                    self.spin_until(lambda: time.monotonic() > t_retry, 5, "discovery", bringup)
+                    continue
                 return resp
-            t_retry = time.monotonic() + 0.2
-            self.spin_until(lambda: time.monotonic() > t_retry, 5, "discovery", bringup)
+            try:
+                self.spin_until(lambda: self._started_since(n_errors) or self.last_stamp > t_call + pickup,
+                                timeout, "the controller to pick up the trajectory", bringup)
+            except TimeoutError:
+                return resp
+            if self._started_since(n_errors):
+                return resp
+        return resp
 
     def close(self):
         self.executor.remove_node(self.node)
