@@ -1,0 +1,89 @@
+"""``./minjerk bringup``, ``call --execute --wait`` and ``errors`` as a user runs them."""
+import json
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+from conftest import ROOT
+
+MINJERK = str(ROOT / "minjerk")
+
+
+def _start(*args):
+    return subprocess.Popen([MINJERK, "bringup", *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+
+
+def _pids(text):
+    return {line.split()[0]: int(line.split()[2]) for line in text.splitlines()
+            if len(line.split()) > 2 and line.split()[1] == "pid"}
+
+
+def _wait_for(proc, needle, timeout=30):
+    out = ""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and needle not in out:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        out += line
+    return out
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+        return True
+    except ProcessLookupError:
+        return False
+
+
+def test_ctrl_c_stops_everything(ros_domain):
+    p = _start("--plant", "ideal")
+    out = _wait_for(p, "running")
+    pids = _pids(out)
+    assert set(pids) == {"puma_sim", "ct_pid_controller", "minjerk_planner"}, out
+    time.sleep(2)
+    p.send_signal(signal.SIGINT)
+    rest, _ = p.communicate(timeout=20)
+    assert p.returncode == 0, out + rest
+    assert "all stopped" in rest
+    time.sleep(0.5)
+    assert not any(_alive(pid) for pid in pids.values())
+
+
+def test_a_dying_node_is_named_and_stops_the_rest(ros_domain):
+    p = _start()
+    out = _wait_for(p, "running")
+    pids = _pids(out)
+    time.sleep(2)
+    os.kill(pids["ct_pid_controller"], signal.SIGKILL)
+    rest, _ = p.communicate(timeout=30)
+    assert p.returncode != 0
+    assert "ct_pid_controller killed by signal SIGKILL" in rest, rest
+    time.sleep(0.5)
+    assert not any(_alive(pid) for pid in pids.values())
+
+
+def test_call_execute_wait_and_errors(ros_domain):
+    p = _start("--plant", "realistic")
+    try:
+        _wait_for(p, "running")
+        # No --start-joints: the planner starts from the latest /joint_states.
+        r = subprocess.run([MINJERK, "call", "--kind", "min_energy", "--goal-joints", "0.3,-0.2,0.2,0.1,-0.2,0.3",
+                            "--execute", "--wait", "--json", "--timeout", "30"],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stdout + r.stderr
+        d = json.loads(r.stdout)
+        assert d["outcome"] == "completed" and d["kind"] == "min_energy"
+        assert len(d["max_abs_error"]) == 6 and max(d["max_abs_error"]) < 5e-3
+        e = subprocess.run([MINJERK, "errors", "--rate", "20", "--count", "5", "--json"],
+                           capture_output=True, text=True, timeout=60)
+        assert e.returncode == 0, e.stderr
+        lines = [json.loads(x) for x in e.stdout.strip().splitlines()]
+        assert len(lines) == 5 and all(len(x["position_error"]) == 6 for x in lines)
+    finally:
+        p.send_signal(signal.SIGINT)
+        p.communicate(timeout=20)
