@@ -14,6 +14,7 @@ from .common import goal_pose
 from .offline import print_summary
 
 SERVICE = "/minjerk_planner/plan_motion"
+TRANSIENT = ("no /joint_states received yet", "nothing subscribes")
 
 
 def build_request(args) -> PlanMotion.Request:
@@ -35,11 +36,20 @@ def call(node, req, timeout: float):
     cli = node.create_client(PlanMotion, SERVICE)
     if not cli.wait_for_service(timeout_sec=timeout):
         raise TimeoutError(f"no service {SERVICE} after {timeout} s: is the planner running (./minjerk planner)?")
-    fut = cli.call_async(req)
-    rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
-    if not fut.done():
-        raise TimeoutError(f"{SERVICE} did not answer within {timeout} s")
-    return fut.result()
+    deadline = time.monotonic() + timeout
+    while True:
+        fut = cli.call_async(req)
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=max(0.1, min(5.0, deadline - time.monotonic())))
+        if not fut.done():
+            cli.remove_pending_request(fut)  # a response lost to discovery: ask again
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{SERVICE} did not answer within {timeout} s")
+            continue
+        resp = fut.result()
+        # Right after a bringup the graph is still forming: these refusals pass by themselves.
+        if resp.success or not any(m in resp.message for m in TRANSIENT) or time.monotonic() > deadline:
+            return resp
+        time.sleep(0.2)
 
 
 def response_dict(resp) -> dict:
