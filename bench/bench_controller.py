@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Cost of one computed-torque PID tick, in-process (no ROS).
+"""Cost of one computed-torque PID tick, in-process: the law alone, then the node's callback.
 
     source scripts/env.sh && PYTHONPATH=src/ct_pid_controller:$PYTHONPATH python bench/bench_controller.py
 
@@ -9,6 +9,19 @@ moves along it; the parts of a node tick are timed separately and together:
 and on), ``TrackingStats.add`` and the whole tick, with Pinocchio's bare ``rnea``
 for reference. Median of ``--repeats`` runs of ``--ticks`` ticks each; prints a
 markdown table. Finishes in a few seconds.
+
+Second table (``--no-node`` skips it; needs ``source scripts/env.sh``, because it
+starts rclpy): the same tick through the ROS shell. A ``CtPidControllerNode`` is
+built in this process (rclpy, ``config/controller.yaml``, a private
+``ROS_DOMAIN_ID``: ``$ROS_DOMAIN_ID`` or 124, nothing spins). JointState messages
+are fed to its ``/joint_states`` callback by direct calls, so no executor and no
+DDS take are involved: first holding, then along an accepted ``min_energy``
+Section 6 trajectory (1.8 s, 1 kHz knots) and back, then as re-published states.
+The callback publishes for real: ``/effort_command`` and ``~/tracking_error``
+(nobody subscribes). On the way back, the parts of the callback are timed by
+wrapping them: ``Trajectory.sample``, ``Controller.step``, ``TrackingStats.add``,
+``_publish_command`` and ``_publish_tracking`` (message build + publish), and
+the two ``Publisher.publish`` calls inside them on their own.
 """
 from __future__ import annotations
 
@@ -43,6 +56,7 @@ def main(argv=None) -> int:
     ap.add_argument("--ticks", type=int, default=5000)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--omega", type=float, default=40.0)
+    ap.add_argument("--no-node", action="store_true", help="skip the node-callback table (no rclpy)")
     args = ap.parse_args(argv)
 
     table = load_table()
@@ -116,7 +130,169 @@ def main(argv=None) -> int:
             walls.append(time.perf_counter() - t0)
         us = 1e6 * float(np.median(walls)) / n
         print(f"| {name} | {us:.1f} | {1e6 / us:,.0f} |")
+        if name.startswith("whole tick"):
+            law_tick_us = us
+    if not args.no_node:
+        node_table(law_tick_us)
     return 0
+
+
+# --------------------------------------------------------------- the node's callback
+
+def _timed(fn, acc):
+    """``fn`` that adds its wall time (s) and one call to ``acc = [calls, seconds]``."""
+    pc = time.perf_counter
+
+    def wrapper(*a, **k):
+        t0 = pc()
+        try:
+            return fn(*a, **k)
+        finally:
+            acc[0] += 1
+            acc[1] += pc() - t0
+    return wrapper
+
+
+def section6_plans(table, dt=DT, duration=1.8, kind="min_energy"):
+    """The Section 6 move (pose goal, "right up flip") and its way back, joint space."""
+    from minjerk_bringup.common import PAPER_GOAL
+    from minjerk_bringup.reproduce import CONFIGURATION, start_joints
+    from minjerk_planner.planning import MotionRequest, plan, plan_joints
+
+    q0 = start_joints(table)
+    fwd = plan(MotionRequest(start_joints=q0, kind=kind, sample_period=dt, duration=duration,
+                             goal_pose=tuple(np.asarray(PAPER_GOAL[k]) for k in "pnoa"),
+                             configuration=CONFIGURATION), table)
+    back = plan_joints(kind, fwd.q[-1], q0, dt, table, duration=duration)
+    return q0, fwd, back
+
+
+def node_tick_costs(node, table, hold_ticks=300, repeat_ticks=300, seed=0) -> dict:
+    """Per-tick cost (us) of ``node.on_joint_state`` (a constructed CtPidControllerNode),
+    fed JointState messages directly; see the module docstring. Returns a dict of
+    ``{case: (median us, mean us, calls)}`` plus ``"accept_ms"``, the cost of
+    ``on_trajectory`` for the 1801-point trajectory."""
+    from sensor_msgs.msg import JointState
+
+    from minjerk_planner.node import to_joint_trajectory
+
+    q0, fwd, back = section6_plans(table)
+    rng = np.random.default_rng(seed)
+    names = list(table.joint_names)
+    k_stamp = [0]
+
+    def state(q, qd):
+        m = JointState()
+        k = k_stamp[0]
+        k_stamp[0] += 1
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
+        m.name = names
+        m.position = (q + 1e-6 * rng.normal(size=6)).tolist()
+        m.velocity = (qd + 1e-5 * rng.normal(size=6)).tolist()
+        m.effort = [0.0] * 6
+        return m
+
+    def feed(msgs):
+        pc = time.perf_counter
+        cb = node.on_joint_state
+        out = np.empty(len(msgs))
+        for i, m in enumerate(msgs):
+            t0 = pc()
+            cb(m)
+            out[i] = pc() - t0
+        return 1e6 * out
+
+    res = {}
+    zero = np.zeros(6)
+    hold = feed([state(q0, zero) for _ in range(hold_ticks)])
+    res["hold (no trajectory)"] = hold[1:]  # the first one is "first state: holding"
+    accept = []
+    for plan_, label in ((fwd, "trajectory"), (back, "trajectory back, parts wrapped")):
+        msg = to_joint_trajectory(plan_, names)
+        t0 = time.perf_counter()
+        node.on_trajectory(msg)
+        accept.append(1e3 * (time.perf_counter() - t0))
+        if node.pending is None:
+            raise RuntimeError(f"the controller rejected the bench trajectory: {node.last_rejection}")
+        parts, wrapped = {}, []
+        if label.endswith("wrapped"):
+            motion = node.pending
+            for name, obj, attr in (("Trajectory.sample", motion.traj, "sample"),
+                                    ("Controller.step", node.controller, "step"),
+                                    ("TrackingStats.add", motion.stats, "add"),
+                                    ("_publish_command (build + publish)", node, "_publish_command"),
+                                    ("_publish_tracking (build + publish)", node, "_publish_tracking"),
+                                    ("cmd_pub.publish (/effort_command, DDS write)", node.cmd_pub, "publish"),
+                                    ("err_pub.publish (~/tracking_error, DDS write)", node.err_pub, "publish")):
+                parts[name] = [0, 0.0]
+                setattr(obj, attr, _timed(getattr(obj, attr), parts[name]))
+                wrapped.append((obj, attr))
+        # the pending trajectory starts at the next state; its last tick completes it
+        msgs = [state(q, qd) for q, qd in zip(plan_.q, plan_.qd)] + [state(plan_.q[-1], zero)]
+        us = feed(msgs)
+        if node.motion is not None or node.counts["completed"] < (1 if plan_ is fwd else 2):
+            raise RuntimeError(f"the bench trajectory did not complete: {node.counts}")
+        res[f"{label} ({len(plan_.q)} ticks)"] = us
+        for obj, attr in wrapped:
+            delattr(obj, attr)  # back to the class's method
+        for name, (calls, secs) in parts.items():
+            res[f"  of which {name}"] = (1e6 * secs / max(calls, 1), calls)
+    same = state(back.q[-1], zero)
+    node.on_joint_state(same)
+    res["re-published state (same stamp: resend)"] = feed([same] * repeat_ticks)
+    res["accept_ms"] = accept
+    return res
+
+
+def print_node_costs(res, law_tick_us=None, title=None):
+    if title:
+        print(title)
+        print()
+    print("| case | us/tick (median) | us/tick (mean) | calls |")
+    print("|---|---:|---:|---:|")
+    for name, v in res.items():
+        if name == "accept_ms":
+            continue
+        if isinstance(v, tuple):  # a wrapped part: mean only
+            print(f"| {name} | | {v[0]:.1f} | {v[1]} |")
+        else:
+            print(f"| {name} | {np.median(v):.1f} | {np.mean(v):.1f} | {len(v)} |")
+    if law_tick_us is not None:
+        print(f"| law only (table above: sample + step + stats) | {law_tick_us:.1f} | | |")
+    acc = res["accept_ms"]
+    print(f"\non_trajectory (accept + validate 1801 points): {', '.join(f'{a:.1f}' for a in acc)} ms")
+    print("(wrapped parts are means with the wrapper's own ~0.2 us each; the publish rows are "
+          "inside the _publish rows)")
+
+
+def node_table(law_tick_us=None) -> None:
+    import os
+
+    if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") != "LOCALHOST" or not os.environ.get(
+            "FASTRTPS_DEFAULT_PROFILES_FILE"):
+        print("\n(node-callback table skipped: run `source scripts/env.sh` first; it keeps DDS "
+              "discovery on loopback)")
+        return
+    os.environ.setdefault("ROS_DOMAIN_ID", "124")
+    import rclpy
+
+    from ct_pid_controller.node import CtPidControllerNode
+
+    rclpy.init(args=["--ros-args", "--params-file", str(ROOT / "config" / "controller.yaml")])
+    node = None
+    try:
+        node = CtPidControllerNode()
+        rclpy.logging.set_logger_level(node.get_name(), rclpy.logging.LoggingSeverity.WARN)
+        res = node_tick_costs(node, load_table())
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    print()
+    print_node_costs(res, law_tick_us, title=(
+        f"CtPidControllerNode.on_joint_state, in-process, called directly (no executor, no take), "
+        f"config/controller.yaml (armature + friction compensation on), ROS_DOMAIN_ID "
+        f"{os.environ['ROS_DOMAIN_ID']}, publishers live without subscribers"))
 
 
 if __name__ == "__main__":
