@@ -12,6 +12,7 @@
 # 1.4e-4); numbers from src/ct_pid_controller/test/test_law.py.
 ct_pid_controller:
   ros__parameters:
+    start_type_description_service: false   # rclpy built-in service nobody here uses; one entity less in the wait set
     use_sim_time: true
     joint_names: [""]            # [""] = the PUMA table's joint names
     urdf_path: ""                # "" = puma_description's urdf/puma560.urdf

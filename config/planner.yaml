@@ -4,6 +4,7 @@
 # the PUMA table, not from here.
 minjerk_planner:
   ros__parameters:
+    start_type_description_service: false   # rclpy built-in service nobody here uses; one entity less in the wait set
     joint_names: [""]        # [""] = the PUMA table's joint names
     limits_file: ""          # "" = the installed config/puma560.yaml
     default_kind: minmax_jerk

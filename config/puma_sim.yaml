@@ -6,6 +6,7 @@
 # Do not set use_sim_time here: the sim is the source of /clock.
 puma_sim:
   ros__parameters:
+    start_type_description_service: false   # rclpy built-in service nobody here uses; one entity less in the wait set
     profile: realistic           # ideal | realistic (a profile of config/sim.yaml)
     sim_config: ""               # "" = the suite's config/sim.yaml
     mode: lockstep               # lockstep | realtime
@@ -14,6 +15,7 @@ puma_sim:
     command_timeout: 0.1         # s of wall time without a valid command before the brake (realtime)
     lockstep_republish_period: 0.1   # s of wall time before an unanswered state is published again
     diagnostics_period: 1.0      # s of wall time between /diagnostics reports
+    clock_period: 0.01           # s of sim time between /clock messages (each /joint_states has its exact stamp)
     log_throttle_period: 2.0     # s between two log lines of one kind
     gui: false                   # PyBullet GUI
     urdf_path: ""                # "" = puma_description's installed urdf/puma560.urdf

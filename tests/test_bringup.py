@@ -87,3 +87,21 @@ def test_call_execute_wait_and_errors(ros_domain):
     finally:
         p.send_signal(signal.SIGINT)
         p.communicate(timeout=20)
+
+
+@pytest.mark.parametrize("executor", ["events", "single"])
+def test_single_process_runs_a_motion(ros_domain, executor):
+    p = _start("--single-process", "--plant", "ideal", "--executor", executor)
+    try:
+        out = _wait_for(p, "Ctrl-C stops")
+        assert "one " + ("EventsExecutor" if executor == "events" else "SingleThreadedExecutor") in out, out
+        r = subprocess.run([MINJERK, "call", "--kind", "minmax_jerk", "--goal-joints", "0.2,-0.3,0.1,0.2,-0.1,0.3",
+                            "--execute", "--wait", "--json", "--timeout", "30"],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stdout + r.stderr
+        d = json.loads(r.stdout)
+        assert d["outcome"] == "completed" and max(d["max_abs_error"]) < 1e-3
+    finally:
+        p.send_signal(signal.SIGINT)
+        rest, _ = p.communicate(timeout=20)
+    assert "stopped" in rest

@@ -48,6 +48,9 @@ def parser() -> argparse.ArgumentParser:
                    help="simulator mode (default: config/sim.yaml's)")
     b.add_argument("--single-process", action="store_true",
                    help="run the three nodes in this process on one executor")
+    b.add_argument("--executor", choices=("events", "single"), default="events",
+                   help="with --single-process: rclpy's EventsExecutor (default, faster) or the "
+                        "SingleThreadedExecutor")
 
     e = sub.add_parser("errors", help="print /ct_pid_controller/tracking_error")
     e.add_argument("--rate", type=float, default=10.0, help="lines per second (default 10)")

@@ -152,7 +152,14 @@ class Session:
         for _ in range(3):
             n_errors, t_call = len(self.errors), self.last_stamp
             request.execute = True
-            resp = self.call(self.plan_cli, request, timeout, bringup)
+            try:
+                # Never resend an execute request blindly: the planner may have published.
+                resp = self.call(self.plan_cli, request, timeout, bringup, attempts=1)
+            except TimeoutError:
+                # The response was lost; planning is deterministic, so fetch it without executing.
+                request.execute = False
+                resp = self.call(self.plan_cli, request, timeout, bringup)
+                request.execute = True
             if not resp.success:
                 if "nothing subscribes" in resp.message and time.monotonic() < deadline:
                     t_retry = time.monotonic() + 0.2

@@ -31,6 +31,17 @@ def make_nodes():
     return [PumaSimNode(), CtPidControllerNode(), PlannerNode()]
 
 
+def make_executor(kind: str):
+    """``events``: rclpy's experimental EventsExecutor, measured (bench_closed_loop.py)
+    at a 24-30 us dispatch against 110-270 us for the SingleThreadedExecutor with
+    these three nodes; ``single``: the SingleThreadedExecutor."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
 def run_single_process(args) -> int:
     rclpy.init(args=ros_arguments(args.plant, args.mode))
     nodes = []
@@ -42,16 +53,17 @@ def run_single_process(args) -> int:
             n.destroy_node()
         rclpy.try_shutdown()
         return 1
-    executor = SingleThreadedExecutor()
+    executor = make_executor(args.executor)
     for n in nodes:
         executor.add_node(n)
-    print(f"minjerk bringup --single-process: pid {os.getpid()}, one SingleThreadedExecutor, "
+    print(f"minjerk bringup --single-process: pid {os.getpid()}, one {type(executor).__name__}, "
           f"nodes {', '.join(n.get_fully_qualified_name() for n in nodes)}; Ctrl-C stops")
     rc, failures = 0, 0
     try:
         while rclpy.ok():
             try:
-                executor.spin()
+                # spin_once in a loop, not spin(): EventsExecutor.spin() (rclpy 7.1) ignores SIGINT.
+                executor.spin_once(timeout_sec=0.1)
             except (KeyboardInterrupt, ExternalShutdownException):
                 break
             except Exception as e:  # one bad callback must not stop the other nodes

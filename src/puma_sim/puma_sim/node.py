@@ -103,6 +103,9 @@ PARAMETERS = (
     ("lockstep_republish_period", 0.1, "lockstep: wall time (s) after which an unanswered state is "
      "published again (so a late subscriber gets started)."),
     ("diagnostics_period", 1.0, "Wall time (s) between /diagnostics reports."),
+    ("clock_period", 0.01, "Sim time (s) between two /clock messages; every /joint_states carries its "
+     "exact stamp, so nodes on sim time need no more (a /clock per 1 ms step costs each of them a "
+     "dispatch per step)."),
     ("log_throttle_period", 2.0, "Minimum wall time (s) between two log lines of one kind "
      "(rejected commands, limits, faults)."),
     ("gui", False, "Open the PyBullet GUI (needs a display)."),
@@ -165,6 +168,8 @@ class PumaSimNode(Node):
         self._js.name = list(self.joint_names)
         self._stamp = self._js.header.stamp
         self._clock_msg = ClockMsg()
+        self._clock_period_ns = dt_to_ns(_positive("clock_period", p["clock_period"]))
+        self._next_clock_ns = 0
         self._clock_stamp = self._clock_msg.clock
         self._last_publish = 0.0
         self._last_braking = self.stepper.braking
@@ -207,9 +212,11 @@ class PumaSimNode(Node):
         js.velocity = array("d", st.qd.tobytes())
         js.effort = array("d", st.tau.tobytes())
         self._js_pub.publish(js)
-        self._clock_stamp.sec = sec
-        self._clock_stamp.nanosec = nsec
-        self._clock_pub.publish(self._clock_msg)
+        if self.stepper.stamp_ns >= self._next_clock_ns:
+            self._clock_stamp.sec = sec
+            self._clock_stamp.nanosec = nsec
+            self._clock_pub.publish(self._clock_msg)
+            self._next_clock_ns = self.stepper.stamp_ns + self._clock_period_ns
         self._last_publish = now
 
     def _publish_diagnostics(self) -> None:
