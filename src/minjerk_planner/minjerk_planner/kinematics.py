@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import itertools
 
+import weakref
+
 import numpy as np
 
 ARM_WORDS = ("right", "left")
@@ -73,7 +75,18 @@ def parse_configuration(s) -> str:
     return " ".join(picked)
 
 
+_CHECKED: dict = {}  # id(table) -> weakref: each table is checked once, not on every IK call
+
+
 def _check_table(table):
+    ref = _CHECKED.get(id(table))
+    if ref is not None and ref() is table:
+        return
+    _check_table_structure(table)
+    _CHECKED[id(table)] = weakref.ref(table)
+
+
+def _check_table_structure(table):
     # The closed form needs the PUMA's structure: spherical wrist, these twists.
     ok = (np.allclose(table.alpha, [np.pi / 2, 0, -np.pi / 2, np.pi / 2, -np.pi / 2, 0], atol=1e-12)
           and np.allclose(table.a[[0, 3, 4, 5]], 0) and np.allclose(table.d[[1, 4]], 0)

@@ -42,13 +42,13 @@ def _normalised(S, T, t):
 
 
 def _scale(S, T, f, f1, f2, f3, inside):
-    # Outside [0, T] the motion is at rest: derivatives vanish.
-    z = np.zeros_like(f1)
+    # Outside [0, T] the motion is at rest: derivatives vanish. Mask on the
+    # normalised curves (one column per motion), then broadcast over joints.
     return Samples(
         S * f,
-        np.where(inside, S * f1 / T, z),
-        np.where(inside, S * f2 / T**2, z),
-        np.where(inside, S * f3 / T**3, z),
+        S * (np.where(inside, f1, 0.0) / T),
+        S * (np.where(inside, f2, 0.0) / T**2),
+        S * (np.where(inside, f3, 0.0) / T**3),
     )
 
 
