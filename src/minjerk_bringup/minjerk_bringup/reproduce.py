@@ -110,6 +110,7 @@ class Session:
         self.reset_cli = self.node.create_client(Reset, "/puma_sim/reset")
         self.plan_cli = self.node.create_client(PlanMotion, "/minjerk_planner/plan_motion")
         self.PlanMotion, self.Reset = PlanMotion, Reset
+        self._graph_ready = False
 
     def spin_until(self, predicate, timeout, what, bringup=None):
         deadline = time.monotonic() + timeout
@@ -136,44 +137,44 @@ class Session:
                 if attempt == attempts - 1:
                     raise
 
-    def _started_since(self, n_errors):
-        return any(w[1] >= 0 for w in self.errors[n_errors:])
+    def wait_for_controller(self, bringup, margin=1.0):
+        """Until the controller subscribes to the planner's trajectory topic (as this
+        node sees the graph), plus ``margin`` s for the planner to see it too: a
+        trajectory published before the two have matched is lost (volatile QoS)."""
+        if self._graph_ready:
+            return
+        topic = "/minjerk_planner/joint_trajectory"
 
-    def execute(self, request, bringup, timeout=30, pickup=0.3):
-        """Plan with execute and make sure the controller picked the trajectory up.
+        def matched():
+            subs = self.node.get_subscriptions_info_by_topic(topic)
+            pubs = self.node.get_publishers_info_by_topic(topic)
+            return (any(i.node_name == "ct_pid_controller" for i in subs)
+                    and any(i.node_name == "minjerk_planner" for i in pubs))
 
-        The planner refuses to publish while nothing subscribes to its trajectory
-        topic; a subscriber it matched may still not be the controller (a recorder),
-        so if no tick of the new trajectory shows up within ``pickup`` s of sim time,
-        the (deterministic) plan is executed again, at most three times. Requires
-        the tracking_error subscription of this session.
-        """
+        self.spin_until(matched, 30, f"the controller to subscribe to {topic}", bringup)
+        t_ready = time.monotonic() + margin
+        self.spin_until(lambda: time.monotonic() > t_ready, margin + 5, "discovery", bringup)
+        self._graph_ready = True
+
+    def execute(self, request, bringup, timeout=30):
+        """Plan with execute once the controller listens. The planner refuses to
+        publish while nothing subscribes; a lost response is fetched again without
+        executing (planning is deterministic), never by resending the execute."""
+        self.wait_for_controller(bringup)
         deadline = time.monotonic() + timeout
-        for _ in range(3):
-            n_errors, t_call = len(self.errors), self.last_stamp
+        while True:
             request.execute = True
             try:
-                # Never resend an execute request blindly: the planner may have published.
                 resp = self.call(self.plan_cli, request, timeout, bringup, attempts=1)
             except TimeoutError:
-                # The response was lost; planning is deterministic, so fetch it without executing.
                 request.execute = False
                 resp = self.call(self.plan_cli, request, timeout, bringup)
                 request.execute = True
-            if not resp.success:
-                if "nothing subscribes" in resp.message and time.monotonic() < deadline:
-                    t_retry = time.monotonic() + 0.2
-                    self.spin_until(lambda: time.monotonic() > t_retry, 5, "discovery", bringup)
-                    continue
                 return resp
-            try:
-                self.spin_until(lambda: self._started_since(n_errors) or self.last_stamp > t_call + pickup,
-                                timeout, "the controller to pick up the trajectory", bringup)
-            except TimeoutError:
+            if resp.success or "nothing subscribes" not in resp.message or time.monotonic() > deadline:
                 return resp
-            if self._started_since(n_errors):
-                return resp
-        return resp
+            t_retry = time.monotonic() + 0.2
+            self.spin_until(lambda: time.monotonic() > t_retry, 5, "discovery", bringup)
 
     def close(self):
         self.executor.remove_node(self.node)
