@@ -69,6 +69,7 @@ from minjerk_interfaces.msg import MotionSummary, TrackingError
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -467,7 +468,11 @@ def main(args=None) -> None:
     node = None
     try:
         node = CtPidControllerNode()
-        rclpy.spin(node)
+        executor = EventsExecutor()
+        executor.add_node(node)
+        # spin_once in a loop: EventsExecutor.spin() (rclpy 7.1) does not return on SIGINT.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -74,7 +74,10 @@ class Session:
         self.rclpy = rclpy
         rclpy.init()
         self.node = rclpy.create_node("minjerk_reproduce")
-        self.executor = rclpy.executors.SingleThreadedExecutor()
+        from rclpy.experimental import EventsExecutor
+
+        # A tenth of the SingleThreadedExecutor's dispatch cost: this observer takes every tick.
+        self.executor = EventsExecutor()
         self.executor.add_node(self.node)
         self.recorder = recorder
         self.errors: list = []  # (stamp, trajectory_time, e (6,), tau (6,), saturated (6,))

@@ -14,6 +14,7 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -136,7 +137,11 @@ def main(args=None):
     node = None
     try:
         node = PlannerNode()
-        rclpy.spin(node)
+        executor = EventsExecutor()
+        executor.add_node(node)
+        # spin_once in a loop: EventsExecutor.spin() (rclpy 7.1) does not return on SIGINT.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:

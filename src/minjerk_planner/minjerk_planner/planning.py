@@ -138,12 +138,11 @@ def _goal_pose(req: MotionRequest) -> np.ndarray:
 def plan(req: MotionRequest, table) -> MotionPlan:
     """Plan ``req`` on the arm described by ``table`` (see module docstring)."""
     n, dt, duration, q0, config = _validate_common(req, table)
-    T0 = kinematics.fkine(q0, table)
     try:
         if req.goal_joints is not None:
             qf = _vector("goal joints", req.goal_joints, n)
             _check_limits("goal joints", qf, table)
-            Tf = kinematics.fkine(qf, table)
+            Tf = None  # only the Cartesian kinds need the poses
             goal_config = kinematics.configuration_of(qf, table)
         else:
             Tf = _goal_pose(req)
@@ -156,6 +155,8 @@ def plan(req: MotionRequest, table) -> MotionPlan:
                 raise PlanningError(
                     f"goal joints are in configuration {goal_config!r}, not the requested {config!r}")
             return _plan_joint(req.kind, q0, qf, duration, dt, table, goal_config)
+        T0 = kinematics.fkine(q0, table)
+        Tf = kinematics.fkine(qf, table) if Tf is None else Tf
         return _plan_cartesian(req.kind, q0, T0, Tf, duration, dt, table, config)
     except kinematics.IKError as e:
         raise PlanningError(str(e)) from None

@@ -55,7 +55,10 @@ Nothing raises out of a callback: exceptions are caught, logged and answered
 with a brake step. Timers run on the steady clock, so the node never waits for
 its own ``/clock`` (do not set ``use_sim_time`` on it).
 
-Executor: one ``SingleThreadedExecutor``. Publishers and messages are created
+Executor: rclpy's ``EventsExecutor`` (a 24-30 us dispatch against 110-270 us
+for the SingleThreadedExecutor, bench/bench_closed_loop.py), spun with
+``spin_once`` in a loop because its ``spin()`` ignores SIGINT in rclpy 7.1.
+Publishers and messages are created
 once; per step the node fills the preallocated JointState/Clock messages
 (``array('d')`` from the state's bytes, which the generated setters take
 without per-element checks) and publishes. See bench/bench_sim_lockstep.py
@@ -75,7 +78,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -305,13 +309,13 @@ def main(args=None) -> int:
         rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {e}")
         rclpy.try_shutdown()
         return 2
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor()
     executor.add_node(node)
     try:
-        while True:
+        while rclpy.ok():
             try:
-                executor.spin()
-                break
+                # spin_once in a loop: EventsExecutor.spin() (rclpy 7.1) does not return on SIGINT.
+                executor.spin_once(timeout_sec=0.1)
             except (KeyboardInterrupt, ExternalShutdownException):
                 break
             except Exception as e:  # noqa: BLE001 - from the executor itself, not our callbacks
