@@ -57,6 +57,8 @@ class Session:
         ("/ct_pid_controller/tracking_error", "minjerk_interfaces.msg", "TrackingError"),
         ("/ct_pid_controller/motion_summary", "minjerk_interfaces.msg", "MotionSummary"),
         ("/diagnostics", "diagnostic_msgs.msg", "DiagnosticArray"),
+        ("/rosout", "rcl_interfaces.msg", "Log"),
+        ("/parameter_events", "rcl_interfaces.msg", "ParameterEvent"),
     )
 
     def __init__(self, recorder):
