@@ -60,6 +60,8 @@ Safety:
 """
 from __future__ import annotations
 
+from array import array
+
 import time
 
 import numpy as np
@@ -118,6 +120,11 @@ PARAMETERS = (
 )
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+
+
+def _f64(x) -> array:
+    # The generated float64[] setters take an array('d') as it is: no per-element work.
+    return array("d", np.ascontiguousarray(x, dtype=float).tobytes())
 
 
 def _stamp_seconds(stamp) -> float:
@@ -377,7 +384,7 @@ class CtPidControllerNode(Node):
         cmd = JointState()
         cmd.header = header
         cmd.name = self.joint_names
-        cmd.effort = np.asarray(tau)[self._out_order].tolist()
+        cmd.effort = _f64(np.asarray(tau)[self._out_order])
         self.cmd_pub.publish(cmd)
         self.last_command_msg = cmd
 
@@ -388,14 +395,14 @@ class CtPidControllerNode(Node):
         m.header = header
         m.joint_names = self.joint_names
         m.trajectory_time = float(traj_time)
-        m.desired_position = d.q[o].tolist()
-        m.actual_position = q[o].tolist()
-        m.desired_velocity = d.qd[o].tolist()
-        m.actual_velocity = qd[o].tolist()
-        m.position_error = e[o].tolist()
-        m.velocity_error = (d.qd - qd)[o].tolist()
-        m.commanded_effort = np.asarray(tau)[o].tolist()
-        m.saturated = [bool(x) for x in np.asarray(sat)[o]]
+        m.desired_position = _f64(d.q[o])
+        m.actual_position = _f64(q[o])
+        m.desired_velocity = _f64(d.qd[o])
+        m.actual_velocity = _f64(qd[o])
+        m.position_error = _f64(e[o])
+        m.velocity_error = _f64((d.qd - qd)[o])
+        m.commanded_effort = _f64(np.asarray(tau)[o])
+        m.saturated = np.asarray(sat)[o].tolist()
         self.err_pub.publish(m)
 
     def _finish(self, outcome: str, t: float) -> None:
