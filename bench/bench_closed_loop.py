@@ -63,16 +63,12 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from benchlib import pick_domain, require_loopback  # bench/ is on sys.path
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 BENCH = pathlib.Path(__file__).resolve().parent
 KIND, DURATION, HOLD, DT = "min_energy", 1.8, 0.2, 0.001
 NS = 1_000_000_000
-
-
-def _require_loopback():
-    if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") != "LOCALHOST" or not os.environ.get(
-            "FASTRTPS_DEFAULT_PROFILES_FILE"):
-        sys.exit("bench_closed_loop.py: run `source scripts/env.sh` first (keeps DDS discovery on loopback)")
 
 
 def _timed(fn, acc, after=None):
@@ -328,29 +324,6 @@ def start_suite_session(sup, timeout=90):
     s.spin_until(lambda: s.reset_cli.service_is_ready() and s.plan_cli.service_is_ready()
                  and s.last_stamp >= 0, timeout, "the suite", sup)
     return s, time.perf_counter() - t0
-
-
-def _pick_domain(first, tries=6, listen=1.0):
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
-    for domain in range(first, first + tries):
-        ctx = rclpy.context.Context()
-        rclpy.init(context=ctx, domain_id=domain)
-        node = rclpy.create_node(f"bench_closed_loop_probe_{os.getpid()}", context=ctx)
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(node)
-        end = time.monotonic() + listen
-        while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
-        others = [n for n in node.get_node_names() if n != node.get_name()]
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
-        if not others:
-            return domain
-        print(f"(domain {domain} is in use by {sorted(set(others))[:4]}; trying {domain + 1})", file=sys.stderr)
-    sys.exit(f"bench_closed_loop.py: no free ROS domain in {first}..{first + tries - 1}")
 
 
 # ============================================================== (a) across processes
@@ -658,12 +631,14 @@ def main() -> int:
     ap.add_argument("--report", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--executor", choices=("single", "events"), default="single", help=argparse.SUPPRESS)
     a = ap.parse_args()
-    _require_loopback()
+    require_loopback("bench_closed_loop.py")
     if a.single_child:
         return single_child(a)
 
     t_all = time.perf_counter()
-    domain = _pick_domain(a.domain)
+    import rclpy
+
+    domain = pick_domain(rclpy, a.domain, "bench_closed_loop_probe", "bench_closed_loop.py", tries=6, keep=False)
     os.environ["ROS_DOMAIN_ID"] = str(domain)  # children inherit it
     log_dir = a.log_dir or tempfile.mkdtemp(prefix="bench-closed-loop-")
     print(f"Python {platform.python_version()}, {os.environ.get('RMW_IMPLEMENTATION', '?')}, "

@@ -35,11 +35,10 @@ import array
 import os
 import pathlib
 import platform
-import signal
-import subprocess
 import sys
-import tempfile
 import time
+
+from benchlib import Child, pick_domain, require_loopback  # bench/ is on sys.path
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PLANNER_EXE = ROOT / "install" / "minjerk_planner" / "lib" / "minjerk_planner" / "minjerk_planner"
@@ -58,17 +57,9 @@ SAMPLE_PERIODS = (0.05, 0.01, 0.001)
 GOAL_MS = 1.0
 
 
-def _require_loopback():
-    # The one rule (scripts/env.sh): discovery stays on this machine, for us and our children.
-    if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") != "LOCALHOST" or not os.environ.get(
-            "FASTRTPS_DEFAULT_PROFILES_FILE"):
-        sys.exit("bench_service.py: run `source scripts/env.sh` first (keeps DDS discovery on loopback)")
-
-
-# --------------------------------------------------------------------------- the Trigger server
 def _trigger_server():
     """A do-nothing std_srvs/Trigger server (the baseline); runs until SIGINT/SIGTERM."""
-    _require_loopback()
+    require_loopback("bench_service.py")
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from std_srvs.srv import Trigger
@@ -91,58 +82,6 @@ def _trigger_server():
 
 
 # --------------------------------------------------------------------------- helpers
-class Child:
-    """A process of the bench, in its own session, output to a temp log; SIGINT, then harder."""
-
-    def __init__(self, name, argv, env):
-        self.name = name
-        self.log = tempfile.NamedTemporaryFile("w+", prefix=f"minjerk-bench-{name}-", suffix=".log",
-                                               delete=False)
-        self.popen = subprocess.Popen(argv, env=env, stdout=self.log, stderr=subprocess.STDOUT,
-                                      start_new_session=True, cwd=ROOT)
-
-    def output(self):
-        self.log.flush()
-        self.log.seek(0)
-        return self.log.read()
-
-    def stop(self):
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGINT)
-            try:
-                self.popen.wait(5)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(5)
-        self.log.close()
-        os.unlink(self.log.name)
-
-
-def _pick_domain(rclpy, first, tries=8, listen=1.0):
-    """Init rclpy on the first domain from ``first`` on which no other node shows up within
-    ``listen`` s. Returns (domain, context, node, executor)."""
-    from rclpy.executors import SingleThreadedExecutor
-
-    for domain in range(first, first + tries):
-        ctx = rclpy.context.Context()
-        rclpy.init(context=ctx, domain_id=domain)
-        node = rclpy.create_node(f"minjerk_bench_client_{os.getpid()}", context=ctx)
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(node)
-        deadline = time.monotonic() + listen
-        while time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.05)
-        others = [n for n in node.get_node_names() if n != node.get_name()]
-        if not others:
-            return domain, ctx, node, ex
-        print(f"(domain {domain} is in use by {sorted(set(others))[:4]}; trying {domain + 1})",
-              file=sys.stderr)
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
-    sys.exit(f"bench_service.py: no free ROS domain in {first}..{first + tries - 1}")
-
-
 def _wait_service(client, ex, children, timeout=30.0):
     deadline = time.monotonic() + timeout
     while not client.service_is_ready():
@@ -281,7 +220,7 @@ def main():
     a = ap.parse_args()
     if a.trigger_server:
         return _trigger_server()
-    _require_loopback()
+    require_loopback("bench_service.py")
     if not PLANNER_EXE.exists():
         sys.exit(f"bench_service.py: {PLANNER_EXE} missing: run `make setup`")
 
@@ -296,7 +235,7 @@ def main():
     table = load_table()
     q0, cases = section6_requests(table)
 
-    domain, ctx, node, ex = _pick_domain(rclpy, a.domain)
+    domain, ctx, node, ex = pick_domain(rclpy, a.domain, "minjerk_bench_client", "bench_service.py")
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     children = []
     try:

@@ -24,69 +24,16 @@ import argparse
 import os
 import pathlib
 import platform
-import signal
-import subprocess
 import sys
-import tempfile
 import time
 from array import array
 
 import numpy as np
 
+from benchlib import Child, pick_domain, require_loopback  # bench/ is on sys.path
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PARAMS = ROOT / "config" / "puma_sim.yaml"
-
-
-def _require_loopback():
-    if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") != "LOCALHOST" or not os.environ.get(
-            "FASTRTPS_DEFAULT_PROFILES_FILE"):
-        sys.exit("bench_sim_lockstep.py: run `source scripts/env.sh` first (keeps DDS discovery on loopback)")
-
-
-class Proc:
-    """A process of the bench, in its own session, output to a temp log; SIGINT, then harder."""
-
-    def __init__(self, name, argv, env):
-        self.name = name
-        self.log = tempfile.TemporaryFile("w+")
-        self.popen = subprocess.Popen(argv, env=env, stdout=self.log, stderr=subprocess.STDOUT,
-                                      start_new_session=True)
-
-    def output(self):
-        self.log.flush()
-        self.log.seek(0)
-        return self.log.read()
-
-    def stop(self):
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGINT)
-            try:
-                self.popen.wait(5)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(5)
-
-
-def _pick_domain(rclpy, first, tries=8, listen=1.0):
-    from rclpy.executors import SingleThreadedExecutor
-
-    for domain in range(first, first + tries):
-        ctx = rclpy.context.Context()
-        rclpy.init(context=ctx, domain_id=domain)
-        node = rclpy.create_node(f"bench_sim_lockstep_{os.getpid()}", context=ctx)
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(node)
-        end = time.monotonic() + listen
-        while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
-        others = [n for n in node.get_node_names() if n != node.get_name()]
-        if not others:
-            return domain, ctx, node, ex
-        print(f"(domain {domain} is in use by {sorted(set(others))[:4]}; trying {domain + 1})", file=sys.stderr)
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
-    sys.exit(f"bench_sim_lockstep.py: no free ROS domain in {first}..{first + tries - 1}")
 
 
 class Commander:
@@ -132,7 +79,7 @@ def run_profile(rclpy, domain, env, profile, steps, warmup, timeout):
     exe = ROOT / "install" / "puma_sim" / "lib" / "puma_sim" / "puma_sim"
     if not exe.exists():
         sys.exit(f"{exe} missing: build puma_sim first (colcon build --packages-select puma_sim)")
-    sim = Proc("puma_sim", [str(exe), "--ros-args", "--params-file", str(PARAMS),
+    sim = Child("puma_sim", [str(exe), "--ros-args", "--params-file", str(PARAMS),
                             "-p", "mode:=lockstep", "-p", f"profile:={profile}",
                             "-p", "initial_positions:=[0.0, 0.6, -0.9, 0.0, 0.5, 0.0]"], env)
     ctx = rclpy.context.Context()
@@ -169,10 +116,10 @@ def main() -> int:
     ap.add_argument("--domain", type=int, default=int(os.environ.get("MINJERK_BENCH_DOMAIN", 93)))
     ap.add_argument("--timeout", type=float, default=40.0, help="s per profile")
     a = ap.parse_args()
-    _require_loopback()
+    require_loopback("bench_sim_lockstep.py")
     import rclpy
 
-    domain, ctx, node, ex = _pick_domain(rclpy, a.domain)
+    domain, ctx, node, ex = pick_domain(rclpy, a.domain, "bench_sim_lockstep", "bench_sim_lockstep.py")
     ex.shutdown()
     node.destroy_node()
     rclpy.shutdown(context=ctx)
