@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from minjerk_bringup.bringup import Bringup
-from minjerk_bringup.reproduce import CONFIGURATION, Session, run_kind, start_joints
+from minjerk_bringup.reproduce import Session, run_kind, start_joints
 from puma_description import load_table
 
 TABLE = load_table()
