@@ -63,28 +63,12 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from benchlib import pick_domain, require_loopback  # bench/ is on sys.path
+from benchlib import pick_domain, require_loopback, timed  # bench/ is on sys.path
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 BENCH = pathlib.Path(__file__).resolve().parent
 KIND, DURATION, HOLD, DT = "min_energy", 1.8, 0.2, 0.001
 NS = 1_000_000_000
-
-
-def _timed(fn, acc, after=None):
-    """``fn`` adding one call and its wall time (s) to ``acc = [calls, seconds]``."""
-    pc = time.perf_counter
-
-    def wrapper(*a, **k):
-        t0 = pc()
-        try:
-            return fn(*a, **k)
-        finally:
-            acc[0] += 1
-            acc[1] += pc() - t0
-            if after is not None:
-                after()
-    return wrapper
 
 
 # ============================================================== the single-process child
@@ -142,15 +126,15 @@ def single_child(a) -> int:
             key = f"{nm}: {sub.topic_name}"
             stats[key] = [0, 0.0]
             after = on_accept if node is ctrl and sub.topic_name.endswith("joint_trajectory") else None
-            sub.callback = _timed(sub.callback, stats[key], after)
+            sub.callback = timed(sub.callback, stats[key], after)
         for tmr in node.timers:
             key = f"{nm}: timer {tmr.timer_period_ns / 1e9:g} s"
             stats.setdefault(key, [0, 0.0])
-            tmr.callback = _timed(tmr.callback, stats[key])
+            tmr.callback = timed(tmr.callback, stats[key])
         for srv in node.services:
             key = f"{nm}: {srv.srv_name}"
             stats[key] = [0, 0.0]
-            srv.callback = _timed(srv.callback, stats[key])
+            srv.callback = timed(srv.callback, stats[key])
     if a.executor == "events":
         from rclpy.experimental import EventsExecutor
 
@@ -521,9 +505,9 @@ def profile_plant(plant, n=2000):
         data = sim.plant.model.createData()
         g = pin.computeGeneralizedGravity(sim.plant.model, data, q0).tolist()
         parts = {k: [0, 0.0] for k in ("validate", "plant.step", "_publish_state (/joint_states + /clock)")}
-        sim.stepper.validator = _timed(sim.stepper.validator, parts["validate"])
-        sim.plant.step = _timed(sim.plant.step, parts["plant.step"])
-        sim._publish_state = _timed(sim._publish_state, parts["_publish_state (/joint_states + /clock)"])
+        sim.stepper.validator = timed(sim.stepper.validator, parts["validate"])
+        sim.plant.step = timed(sim.plant.step, parts["plant.step"])
+        sim._publish_state = timed(sim._publish_state, parts["_publish_state (/joint_states + /clock)"])
         cmd = JointState()
         cmd.name = list(sim.joint_names)
         cmd.effort = g

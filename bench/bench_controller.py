@@ -46,6 +46,8 @@ from ct_pid_controller.sampling import Trajectory  # noqa: E402
 from minjerk_planner import profiles, timing  # noqa: E402
 from puma_description import load_table  # noqa: E402
 
+from benchlib import timed  # noqa: E402  (bench/ is on sys.path)
+
 DT = 1e-3
 Q0 = np.array([0.2, 0.6, -0.5, 0.3, 0.4, -0.2])
 S = np.array([1.0, -0.6, 0.8, 1.2, -0.9, 1.5])
@@ -139,20 +141,6 @@ def main(argv=None) -> int:
 
 # --------------------------------------------------------------- the node's callback
 
-def _timed(fn, acc):
-    """``fn`` that adds its wall time (s) and one call to ``acc = [calls, seconds]``."""
-    pc = time.perf_counter
-
-    def wrapper(*a, **k):
-        t0 = pc()
-        try:
-            return fn(*a, **k)
-        finally:
-            acc[0] += 1
-            acc[1] += pc() - t0
-    return wrapper
-
-
 def section6_plans(table, dt=DT, duration=1.8, kind="min_energy"):
     """The Section 6 move (pose goal, "right up flip") and its way back, joint space."""
     from minjerk_bringup.common import PAPER_GOAL
@@ -225,7 +213,7 @@ def node_tick_costs(node, table, hold_ticks=300, repeat_ticks=300, seed=0) -> di
                                     ("cmd_pub.publish (/effort_command, DDS write)", node.cmd_pub, "publish"),
                                     ("err_pub.publish (~/tracking_error, DDS write)", node.err_pub, "publish")):
                 parts[name] = [0, 0.0]
-                setattr(obj, attr, _timed(getattr(obj, attr), parts[name]))
+                setattr(obj, attr, timed(getattr(obj, attr), parts[name]))
                 wrapped.append((obj, attr))
         # the pending trajectory starts at the next state; its last tick completes it
         msgs = [state(q, qd) for q, qd in zip(plan_.q, plan_.qd)] + [state(plan_.q[-1], zero)]

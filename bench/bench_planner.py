@@ -35,6 +35,8 @@ from typing import NamedTuple
 import numpy as np
 import ruckig
 
+from benchlib import median_time  # bench/ is on sys.path
+
 from minjerk_planner import profiles, timing
 from minjerk_planner.profiles import MIN_ENERGY, MINMAX_JERK
 from puma_description import load_table
@@ -95,17 +97,6 @@ PLANNER_SHORT = "planning.plan_joints" if PLANNER_NAME.startswith("minjerk") els
 
 
 # --------------------------------------------------------------------------- helpers
-def median_time(fn, repeats, warmup=3):
-    for _ in range(warmup):
-        fn()
-    ts = np.empty(repeats)
-    for i in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts[i] = time.perf_counter() - t0
-    return float(np.median(ts))
-
-
 def peak_jerk(kind, S, T):
     """Per-joint peak |jerk| of the synchronised profile (closed form)."""
     return profiles.peaks(kind, S, T).jerk

@@ -38,7 +38,7 @@ import platform
 import sys
 import time
 
-from benchlib import Child, pick_domain, require_loopback  # bench/ is on sys.path
+from benchlib import Child, median_time, pick_domain, require_loopback  # bench/ is on sys.path
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PLANNER_EXE = ROOT / "install" / "minjerk_planner" / "lib" / "minjerk_planner" / "minjerk_planner"
@@ -134,19 +134,6 @@ def _pct(x, q):
     return float(np.percentile(np.asarray(x) * 1e3, q))
 
 
-def _median_ms(fn, repeats, warmup=5):
-    import numpy as np
-
-    for _ in range(warmup):
-        fn()
-    ts = np.empty(repeats)
-    for i in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts[i] = time.perf_counter() - t0
-    return float(np.median(ts)) * 1e3
-
-
 def _candidate_to_joint_trajectory(p, joint_names):
     """What to_joint_trajectory would cost without the generated per-point ``__init__``
     (each ``JointTrajectoryPoint()`` imports Duration and builds a default Duration even when
@@ -196,11 +183,11 @@ def profile_in_process(q0, cases, table, repeats):
         wire = serialize_message(resp)
         rep = max(5, repeats if dt >= 0.005 else repeats // 4)
         rows.append((label, len(p.time), len(wire),
-                     _median_ms(lambda: plan(mr, table), rep),
-                     _median_ms(lambda: to_joint_trajectory(p, table.joint_names), rep),
-                     _median_ms(lambda: serialize_message(resp), rep),
-                     _median_ms(lambda: deserialize_message(wire, PlanMotion.Response), rep),
-                     _median_ms(lambda: _candidate_to_joint_trajectory(p, table.joint_names), rep)))
+                     1e3 * median_time(lambda: plan(mr, table), rep, warmup=5),
+                     1e3 * median_time(lambda: to_joint_trajectory(p, table.joint_names), rep, warmup=5),
+                     1e3 * median_time(lambda: serialize_message(resp), rep, warmup=5),
+                     1e3 * median_time(lambda: deserialize_message(wire, PlanMotion.Response), rep, warmup=5),
+                     1e3 * median_time(lambda: _candidate_to_joint_trajectory(p, table.joint_names), rep, warmup=5)))
     return rows
 
 

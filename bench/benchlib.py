@@ -68,3 +68,33 @@ class Child:
                 self.popen.wait(5)
         self.log.close()
         os.unlink(self.log.name)
+
+
+def timed(fn, acc, after=None):
+    """``fn`` adding one call and its wall time (s) to ``acc = [calls, seconds]``; then ``after()``."""
+    pc = time.perf_counter
+
+    def wrapper(*a, **k):
+        t0 = pc()
+        try:
+            return fn(*a, **k)
+        finally:
+            acc[0] += 1
+            acc[1] += pc() - t0
+            if after is not None:
+                after()
+    return wrapper
+
+
+def median_time(fn, repeats, warmup=3) -> float:
+    """Median wall time (s) of ``fn()`` over ``repeats`` calls after ``warmup`` calls."""
+    import numpy as np
+
+    for _ in range(warmup):
+        fn()
+    ts = np.empty(repeats)
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts[i] = time.perf_counter() - t0
+    return float(np.median(ts))

@@ -63,11 +63,7 @@ def add_goal_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def goal_pose(args):
-    pose = (args.goal_p, args.goal_n, args.goal_o, args.goal_a)
-    given = [v is not None for v in pose]
-    if not any(given):
-        return None
-    if not all(given):
-        missing = [f"--goal-{k}" for k, g in zip("pnoa", given) if not g]
-        raise ValueError(f"a goal pose needs --goal-p, --goal-n, --goal-o and --goal-a; missing {', '.join(missing)}")
-    return pose
+    from minjerk_planner.planning import goal_pose_of
+
+    return goal_pose_of(args.goal_p, args.goal_n, args.goal_o, args.goal_a,
+                        names=("--goal-p", "--goal-n", "--goal-o", "--goal-a"))

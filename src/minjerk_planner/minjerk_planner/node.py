@@ -23,7 +23,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from minjerk_interfaces.srv import PlanMotion
 from puma_description import load_table
 
-from .planning import KINDS, MotionPlan, MotionRequest, PlanningError, plan
+from .planning import KINDS, MotionPlan, MotionRequest, PlanningError, goal_pose_of, plan
 
 PARAMETERS = {
     "joint_names": ([""], "Joint names of the trajectory, in the PUMA table's order; [''] = the table's names."),
@@ -80,11 +80,8 @@ class PlannerNode(Node):
             self._latest = np.array([msg.position[idx[n]] for n in self.joint_names])
 
     def _request(self, req) -> MotionRequest:
-        pose = (req.goal_p, req.goal_n, req.goal_o, req.goal_a)
-        given = [len(v) > 0 for v in pose]
-        if any(given) and not all(given):
-            missing = [k for k, g in zip("pnoa", given) if not g]
-            raise PlanningError(f"a goal pose needs p, n, o and a; missing: {', '.join(missing)}")
+        pose = goal_pose_of(req.goal_p, req.goal_n, req.goal_o, req.goal_a,
+                            names=("goal_p", "goal_n", "goal_o", "goal_a"))
         if len(req.start_joints):
             start = np.asarray(req.start_joints)
         elif self._latest is not None:
@@ -96,7 +93,7 @@ class PlannerNode(Node):
             kind=req.kind or self.default_kind,
             sample_period=req.sample_period or self.sample_period,
             goal_joints=np.asarray(req.goal_joints) if len(req.goal_joints) else None,
-            goal_pose=tuple(np.asarray(v) for v in pose) if all(given) else None,
+            goal_pose=None if pose is None else tuple(np.asarray(v) for v in pose),
             duration=req.duration,
             configuration=req.configuration,
         )

@@ -56,6 +56,19 @@ class MotionPlan:
     message: str = field(default="")
 
 
+def goal_pose_of(p, n, o, a, names=("p", "n", "o", "a")):
+    """``(p, n, o, a)`` when all four are given, None when none is; a partial pose is an error.
+    ``names`` says them as the caller's user knows them (fields, command-line options)."""
+    pose = (p, n, o, a)
+    given = [v is not None and len(v) > 0 for v in pose]
+    if not any(given):
+        return None
+    if not all(given):
+        missing = [name for name, g in zip(names, given) if not g]
+        raise PlanningError(f"a goal pose needs {', '.join(names)}; missing {', '.join(missing)}")
+    return pose
+
+
 def _vector(name: str, value, n: int) -> np.ndarray:
     try:
         v = np.asarray(value, dtype=float).reshape(-1)

@@ -372,7 +372,8 @@ class Plant:
                 f"dt * d(friction)/d(qd) / inertia = {ratio[j]:.3g} >= 2 (unstable). Enable the armature "
                 "(the wrist links alone are ~1e-3 kg m^2), widen coulomb_tanh_width or shorten dt")
 
-    def _vector(self, what: str, value, default=None) -> np.ndarray:
+    def vector(self, what: str, value, default=None) -> np.ndarray:
+        """``value`` as one finite number per joint, else ValueError saying what is wrong."""
         if value is None and default is not None:
             return np.array(default, dtype=float)
         try:
@@ -465,9 +466,9 @@ class Plant:
         default 0). ``t``: the new sim time; default: the clock keeps its value
         (sim time never runs backwards unless asked).
         """
-        q = self._vector("reset q", q)
-        qd = self._vector("reset qd", qd, default=np.zeros(self.n))
-        tau0 = self._vector("reset tau", tau, default=np.zeros(self.n))
+        q = self.vector("reset q", q)
+        qd = self.vector("reset qd", qd, default=np.zeros(self.n))
+        tau0 = self.vector("reset tau", tau, default=np.zeros(self.n))
         out = (q < self.q_min) | (q > self.q_max)
         if np.any(out):
             bad = {self.joint_names[i]: float(q[i]) for i in np.flatnonzero(out)}
@@ -491,7 +492,7 @@ class Plant:
 
     def step(self, tau_cmd) -> PlantState:
         """Apply the joint torque command ``tau_cmd`` (N m, ``n`` finite values) for one ``dt``."""
-        tau_cmd = self._vector("tau command", tau_cmd)
+        tau_cmd = self.vector("tau command", tau_cmd)
         self._q_hold = None
         if self._delay:
             self._queue.append(tau_cmd)

@@ -371,16 +371,7 @@ class SimStepper:
 
     def check_positions(self, positions) -> np.ndarray:
         """``positions`` as a vector if it is a valid reset target, else ValueError saying why."""
-        try:
-            q = np.array(positions, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"positions must be {self.n} numbers, got {positions!r}") from None
-        if q.shape != (self.n,):
-            raise ValueError(f"positions must have {self.n} values ({', '.join(self.joint_names)}), "
-                             f"got {q.size}")
-        if not np.isfinite(q).all():
-            bad = [self.joint_names[i] for i in np.flatnonzero(~np.isfinite(q))]
-            raise ValueError(f"positions must be finite; NaN/inf at {bad}")
+        q = self.plant.vector("positions", positions)
         lo, hi = np.asarray(self.plant.q_min), np.asarray(self.plant.q_max)
         out = (q < lo) | (q > hi)
         if out.any():
@@ -462,15 +453,10 @@ class SimStepper:
         if at_limit:
             level = max(level, WARN)
             parts.append(f"at position limit: {', '.join(at_limit)}")
-        if new_lim:
-            level = max(level, WARN)
-            parts.append(f"{new_lim} limit hits since the last report")
-        if new_rej:
-            level = max(level, WARN)
-            parts.append(f"{new_rej} commands rejected since the last report")
-        if new_faults:
-            level = max(level, WARN)
-            parts.append(f"{new_faults} faults since the last report")
+        for count, what in ((new_lim, "limit hits"), (new_rej, "commands rejected"), (new_faults, "faults")):
+            if count:
+                level = max(level, WARN)
+                parts.append(f"{count} {what} since the last report")
         values = [
             ("mode", self.mode),
             ("profile", str(getattr(self.plant, "profile", ""))),
