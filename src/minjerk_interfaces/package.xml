@@ -3,7 +3,7 @@
 <package format="3">
   <name>minjerk_interfaces</name>
   <version>0.1.0</version>
-  <description>Services and messages of the minjerk suite: PlanMotion, TrackingError, MotionSummary.</description>
+  <description>Services and messages of the minjerk suite: PlanMotion, Reset, ExecuteTrajectory, TrackingError, MotionSummary, JointTolerance.</description>
   <maintainer email="dev@minjerk.invalid">minjerk developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,6 +12,7 @@
   <depend>builtin_interfaces</depend>
   <depend>std_msgs</depend>
   <depend>trajectory_msgs</depend>
+  <depend>action_msgs</depend>
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>
 

@@ -1,0 +1,30 @@
+"""Every topic, service and action name of the suite, defined once.
+
+Absolute names, so that a node's own ``~/`` names and its peers' references
+agree. docs/CONVENTIONS.md describes what flows on each.
+"""
+PLANNER_NODE = "minjerk_planner"
+SIM_NODE = "puma_sim"
+CONTROLLER_NODE = "ct_pid_controller"
+
+JOINT_STATES = "/joint_states"
+EFFORT_COMMAND = "/effort_command"
+CLOCK = "/clock"
+ROBOT_DESCRIPTION = "/robot_description"
+DIAGNOSTICS = "/diagnostics"
+
+PLAN_MOTION = f"/{PLANNER_NODE}/plan_motion"
+PLANNER_TRAJECTORY = f"/{PLANNER_NODE}/joint_trajectory"
+TIME_PARAMETERIZE = f"/{PLANNER_NODE}/time_parameterize"
+
+SIM_RESET = f"/{SIM_NODE}/reset"
+
+EXECUTE_TRAJECTORY = f"/{CONTROLLER_NODE}/execute_trajectory"
+CONTROLLER_TRAJECTORY = f"/{CONTROLLER_NODE}/joint_trajectory"
+TRACKING_ERROR = f"/{CONTROLLER_NODE}/tracking_error"
+MOTION_SUMMARY = f"/{CONTROLLER_NODE}/motion_summary"
+
+
+def parameter_service(node: str, verb: str) -> str:
+    """``/<node>/<verb>_parameters``, e.g. ("puma_sim", "set") -> the SetParameters service."""
+    return f"/{node}/{verb}_parameters"
