@@ -18,6 +18,10 @@ PLANNER_TRAJECTORY = f"/{PLANNER_NODE}/joint_trajectory"
 TIME_PARAMETERIZE = f"/{PLANNER_NODE}/time_parameterize"
 
 SIM_RESET = f"/{SIM_NODE}/reset"
+#: who holds the arm (std_msgs/String, transient local): the commander id, "" = free
+SIM_COMMANDER = f"/{SIM_NODE}/commander"
+#: frees the arm for another commander (std_srvs/Trigger)
+SIM_RELEASE = f"/{SIM_NODE}/release"
 
 EXECUTE_TRAJECTORY = f"/{CONTROLLER_NODE}/execute_trajectory"
 CONTROLLER_TRAJECTORY = f"/{CONTROLLER_NODE}/joint_trajectory"
