@@ -11,6 +11,7 @@
 #   [T]   Values that circulate in teaching material built on Corke's model;
 #         no authoritative published source exists (see shared/notes). Stated
 #         here as assumptions.
+#   [A]   Our assumption, no published source; the reason is stated with the value.
 #   [V]   Our change for physical validity, chosen so that it leaves the joint
 #         torques unchanged (or changes them by the stated bound).
 # The paper (Kyriakopoulos & Saridis 1988) drove a PUMA-600, kinematically the
@@ -75,3 +76,11 @@ limits:
   velocity: [8.0, 10.0, 10.0, 5.0, 5.0, 5.0]        # [T] rad/s
   acceleration: [10.0, 12.0, 12.0, 8.0, 8.0, 8.0]   # [T] rad/s^2
   effort: [97.6, 186.4, 89.4, 24.2, 20.1, 21.3]     # [T] N m, joint side
+  # [A] rad/s^3. No PUMA jerk limit is published. j_max = a_max / 0.05 s: the
+  # acceleration (hence the torque) may swing through its full range in no
+  # less than 50 ms, ten time constants of the 200 Hz actuator lag (config/sim.yaml).
+  # On the Section 6 move the paper's smooth profiles at T = 1.8 s use at most
+  # 0.21 of it (cartesian_triangular, joint 6), the bang-bang at its T_min
+  # (1.115 s) 0.18 (joint 4: 4 a_max / (T_min j_max)), the quintic at its T_min
+  # 0.55 and the triangular at its T_min 0.50: jerk binds no kinematic T_min.
+  jerk: [200.0, 240.0, 240.0, 160.0, 160.0, 160.0]

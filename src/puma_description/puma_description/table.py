@@ -62,6 +62,7 @@ class PumaTable:
     v_max: np.ndarray
     a_max: np.ndarray
     tau_max: np.ndarray
+    j_max: np.ndarray
     source: str = field(default="")
 
     @property
@@ -117,16 +118,20 @@ def load_table(path: str | os.PathLike | None = None) -> PumaTable:
         v_max=f(lim["velocity"]),
         a_max=f(lim["acceleration"]),
         tau_max=f(lim["effort"]),
+        j_max=f(lim["jerk"]) if "jerk" in lim else None,
         source=str(path),
     )
     n = len(names)
+    if table.j_max is None:
+        raise ValueError(f"{path}: limits.jerk is missing (per-joint jerk limits, rad/s^3)")
     for key in ("a", "d", "alpha", "offset", "mass", "Jm", "G", "B", "Tc_pos", "Tc_neg",
-                "q_min", "q_max", "v_max", "a_max", "tau_max"):
+                "q_min", "q_max", "v_max", "a_max", "tau_max", "j_max"):
         if getattr(table, key).shape != (n,):
             raise ValueError(f"{path}: {key} must have {n} values, has shape {getattr(table, key).shape}")
     for key in ("com", "inertia"):
         if getattr(table, key).shape != (n, 3):
             raise ValueError(f"{path}: links.{key} must be {n} rows of 3")
-    if np.any(table.v_max <= 0) or np.any(table.a_max <= 0) or np.any(table.tau_max <= 0):
-        raise ValueError(f"{path}: velocity, acceleration and effort limits must be positive")
+    if np.any(table.v_max <= 0) or np.any(table.a_max <= 0) or np.any(table.tau_max <= 0) \
+            or np.any(table.j_max <= 0):
+        raise ValueError(f"{path}: velocity, acceleration, jerk and effort limits must be positive")
     return table
