@@ -27,8 +27,10 @@ times (``REFINE_POINTS`` points over the two neighbouring intervals each time),
 so the binding point is located to ``2 / (n_samples - 1) / ((REFINE_POINTS - 1) / 2)
 ** REFINE_ZOOMS`` in s. A local minimum missed by the coarse grid would have to
 lie more than ``REFINE_BAND`` below both of its neighbouring samples;
-test_dynamic_timing checks against brute-force grids 100 times denser that
-none is.
+test_dynamic_timing checks against brute-force grids 200 times denser that
+none is. A sampled minimum can only overestimate min_s x(s), so T_min is low by
+the zoom's residual (about ``x'' delta^2 / 2`` for the final half-spacing delta,
+far below the 1e-6 the verification allows).
 """
 from __future__ import annotations
 
@@ -63,7 +65,9 @@ class TimingBound:
     ``joint`` index into the table's joints, ``limit`` one of LIMIT_KINDS, ``s`` the
     normalised time t / T of the binding sample; ``t_min_per_limit`` and
     ``t_min_per_joint`` the minimum for each limit kind / joint alone;
-    ``peak_effort`` the largest |tau| per joint at ``t_min`` over the samples.
+    ``peak_effort`` the largest |tau| per joint at ``t_min`` over the samples
+    (coarse and zoomed; exact for the binding joint, within the coarse grid's
+    resolution for the others).
     """
 
     t_min: float
@@ -132,44 +136,57 @@ def _x_max(terms, lim, limits, joint_names):
     return out
 
 
-def _minimise(evaluate, lim, limits, n_samples, joint_names):
-    """Coarse grid plus zoom (module docstring). ``evaluate(s)`` -> terms dict."""
+def _minimise(evaluate, lim, limits, n_samples, joint_names, jumps=()):
+    """Coarse grid plus zoom (module docstring). ``evaluate(s)`` -> terms dict at exactly s."""
     if n_samples < 5:
         raise ValueError(f"n_samples must be >= 5, got {n_samples}")
-    terms = evaluate(np.linspace(0.0, 1.0, n_samples))
+    terms = evaluate(_with_jump_sides(np.linspace(0.0, 1.0, n_samples), jumps))
     s = terms["s"]
     x = _x_max(terms, lim, limits, joint_names)  # (m, 4, n)
     xs = x.min(axis=(1, 2))
     x_best = xs.min()
     if not np.isfinite(x_best):
         raise ValueError("no limit bounds the duration (the motion is zero?)")
-    # Local minima of the sampled envelope within the band, ends included.
-    padded = np.concatenate([[np.inf], xs, [np.inf]])
-    local = (padded[1:-1] <= padded[:-2]) & (padded[1:-1] <= padded[2:])
-    cand = np.flatnonzero(local & (xs <= x_best * (1.0 + REFINE_BAND)))
+    # Candidates: local minima in s of each (limit, joint) x within the band of that
+    # joint's best over all limits (so the per-joint minima are exact too), ends
+    # included; a plateau counts once, at its right end.
+    x_joint = x.min(axis=(0, 1))  # (n,)
+    padded = np.concatenate([np.full((1,) + x.shape[1:], np.inf), x, np.full((1,) + x.shape[1:], np.inf)])
+    local = (padded[1:-1] <= padded[:-2]) & (padded[1:-1] < padded[2:])
+    near = np.isfinite(x) & (x <= x_joint * (1.0 + REFINE_BAND))
+    cand, cand_lim, cand_joint = np.nonzero(local & near)
     h = 1.0 / (n_samples - 1)
     best = (x_best, s[int(np.argmin(xs))])
     per_lim_joint = x.min(axis=0)  # (4, n)
-    centres, w = s[cand], h
-    for _ in range(REFINE_ZOOMS):  # all candidates in one evaluation per zoom
-        offsets = np.linspace(-w, w, REFINE_POINTS)
-        tsub = evaluate(np.unique(np.clip((centres[:, None] + offsets).ravel(), 0.0, 1.0)))
-        sub = tsub["s"]
-        xsub = _x_max(tsub, lim, limits, joint_names)
-        per_lim_joint = np.minimum(per_lim_joint, xsub.min(axis=0))
-        env = xsub.min(axis=(1, 2))
-        i = int(np.argmin(env))
-        if env[i] < best[0]:
-            best = (env[i], sub[i])
-        # Each candidate moves to the best point of its own window.
-        inside = np.abs(sub[None, :] - centres[:, None]) <= w * (1 + 1e-9)
-        centres = sub[np.argmin(np.where(inside, env[None, :], np.inf), axis=1)]
-        w = 2.0 * w / (REFINE_POINTS - 1)
+    seen = [terms]
+    # Kinematic candidates zoom without the (costly) dynamics.
+    for dyn in (False, True):
+        pick = (cand_lim == LIMIT_KINDS.index(EFFORT)) == dyn
+        if not pick.any():
+            continue
+        centres, w = s[cand[pick]], h
+        li, jj = cand_lim[pick], cand_joint[pick]
+        sub_limits = (EFFORT,) if dyn else tuple(k for k in limits if k != EFFORT)
+        for _ in range(REFINE_ZOOMS):  # all candidates in one evaluation per zoom
+            grid = np.clip(centres[:, None] + np.linspace(-w, w, REFINE_POINTS), 0.0, 1.0)
+            tsub = evaluate(grid.ravel(), dyn)
+            if dyn:
+                seen.append(tsub)
+            xsub = _x_max(tsub, lim, sub_limits, joint_names).reshape(grid.shape + x.shape[1:])
+            own = xsub[np.arange(grid.shape[0]), :, li, jj]  # (candidates, points)
+            k = np.argmin(own, axis=1)
+            vals = own[np.arange(grid.shape[0]), k]
+            centres = grid[np.arange(grid.shape[0]), k]
+            np.minimum.at(per_lim_joint, (li, jj), vals)
+            i = int(np.argmin(vals))
+            if vals[i] < best[0]:
+                best = (vals[i], centres[i])
+            w = 2.0 * w / (REFINE_POINTS - 1)
     x_best, s_best = best
     li, j = np.unravel_index(np.argmin(per_lim_joint), per_lim_joint.shape)
     t_min = 1.0 / x_best
     y = 1.0 / t_min
-    tau = terms["a"] * y**2 + terms["b"] * y + terms["c"]
+    tau = np.vstack([t["a"] * y**2 + t["b"] * y + t["c"] for t in seen])
     return TimingBound(
         t_min=float(t_min), joint=int(j), limit=LIMIT_KINDS[li], s=float(s_best),
         t_min_per_limit={k: float(1.0 / per_lim_joint[LIMIT_KINDS.index(k)].min()) for k in limits},
@@ -211,11 +228,10 @@ def joint_t_min(kind: str, q0, qf, table, tm: TorqueModel, limits=DYNAMIC_LIMITS
     need_dyn = EFFORT in limits
     direction = np.sign(S)
 
-    def evaluate(s):
-        s = _with_jump_sides(s, _JUMPS[kind])
+    def evaluate(s, dyn=True):
         f0, f1, f2, f3 = joint_shape(kind, s)
         t = {"s": s, "V": f1[:, None] * S, "A": f2[:, None] * S, "J": f3[:, None] * S}
-        if need_dyn:
+        if need_dyn and dyn:
             inertial, grav = rigid_and_gravity(tm, q0 + f0[:, None] * S, t["V"], t["A"])
             t.update(a=inertial, b=tm.viscous * t["V"], c=grav + coulomb(tm, direction))
         else:
@@ -223,7 +239,7 @@ def joint_t_min(kind: str, q0, qf, table, tm: TorqueModel, limits=DYNAMIC_LIMITS
             t.update(a=z, b=z, c=z)
         return t
 
-    return _minimise(evaluate, _limit_vectors(table, tm), limits, n_samples, tm.joint_names)
+    return _minimise(evaluate, _limit_vectors(table, tm), limits, n_samples, tm.joint_names, _JUMPS[kind])
 
 
 def triangular_shape(s):
@@ -245,14 +261,13 @@ def path_t_min(path, table, tm: TorqueModel | None, shape=triangular_shape, jump
     if EFFORT in limits and tm is None:
         raise ValueError("the effort limit needs a torque model (tm)")
 
-    def evaluate(s):
-        s = _with_jump_sides(s, jumps)
+    def evaluate(s, dyn=True):
         sg, s1, s2, s3 = (np.asarray(v, float)[:, None] for v in shape(s))
         sig = sg[:, 0]
         g0, g1, g2, g3 = (path(sig, k) for k in range(4))
         t = {"s": s, "V": g1 * s1, "A": g1 * s2 + g2 * s1**2,
              "J": g1 * s3 + 3 * g2 * s1 * s2 + g3 * s1**3}
-        if EFFORT in limits:
+        if EFFORT in limits and dyn:
             mm, cc, dd, ee = path_coefficients(tm, g0, g1, g2)
             t.update(a=mm * s2 + cc * s1**2, b=dd * s1, c=ee)
         else:
@@ -261,7 +276,7 @@ def path_t_min(path, table, tm: TorqueModel | None, shape=triangular_shape, jump
         return t
 
     return _minimise(evaluate, _limit_vectors(table, tm if tm is not None else _NoTorque(table)),
-                     limits, n_samples, tuple(table.joint_names))
+                     limits, n_samples, tuple(table.joint_names), jumps)
 
 
 class _NoTorque:

@@ -57,13 +57,18 @@ CARTESIAN_MIN_ENERGY = "cartesian_min_energy"
 SECTION5_KINDS = (CARTESIAN_MINMAX_JERK, CARTESIAN_MIN_ENERGY)
 
 N_INTERVALS = 64
-N_PATH = 201            # sigma points of the path interpolants in the NLP
+N_PATH = 101
 LIMIT_RTOL = 1e-6       # verification tolerance on every limit, relative
 VERIFY_PER_INTERVAL = 16
 MAX_BACKOFFS = 6
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                  "ipopt.max_iter": 3000, "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8,
                  "ipopt.constr_viol_tol": 1e-10, "expand": True}
+# A warm start from a neighbouring solution (primal and multipliers): start near the
+# central path instead of IPOPT's default mu = 0.1.
+IPOPT_WARM = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
+              "ipopt.warm_start_bound_push": 1e-8, "ipopt.warm_start_mult_bound_push": 1e-8,
+              "ipopt.warm_start_slack_bound_push": 1e-8}
 _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 _INFEASIBLE = ("Infeasible_Problem_Detected",)
 
@@ -156,6 +161,7 @@ class Section5Trajectory:
     solve_time: float = 0.0               # s of wall time in IPOPT (all rounds)
     backoffs: int = 0
     peak_ratio: dict = field(default_factory=dict)   # limit kind -> max_t |x_i| / limit_i (n,)
+    ipopt: dict = field(default_factory=dict, repr=False)  # x, lam_x, lam_g of the last solve (warm starts)
 
     def path_parameter(self, t):
         """``(sigma, sigma', sigma'', sigma''')`` at times t (right-continuous jerk)."""
@@ -277,7 +283,7 @@ class Section5Problem:
         self._n_state = len(outs) * n
         self.jerk_scale = lim.j
 
-    def _build(self, kind):
+    def _build(self, kind, warm):
         """NLP for ``kind`` (a Section 5 kind, or "min_time"), T a parameter unless min_time."""
         N, n = self.N, self.n
         free_T = kind == "min_time"
@@ -337,13 +343,14 @@ class Section5Problem:
         else:
             p = ca.vertcat(T, scale)
         nlp = {"x": ca.horzcat(*x).T, "p": p, "f": f, "g": ca.horzcat(*g).T}
-        solver = ca.nlpsol(f"section5_{kind}", "ipopt", nlp, dict(IPOPT_OPTIONS))
+        opts = {**IPOPT_OPTIONS, **(IPOPT_WARM if warm else {})}
+        solver = ca.nlpsol(f"section5_{kind}", "ipopt", nlp, opts)
         return solver, np.array(lbg), np.array(ubg)
 
-    def _solver(self, kind):
-        if kind not in self._solvers:
-            self._solvers[kind] = self._build(kind)
-        return self._solvers[kind]
+    def _solver(self, kind, warm=False):
+        if (kind, warm) not in self._solvers:
+            self._solvers[kind, warm] = self._build(kind, warm)
+        return self._solvers[kind, warm]
 
     # -- variables
 
@@ -405,12 +412,19 @@ class Section5Problem:
     # -- solving
 
     def _run(self, kind, T, warm, scale):
-        solver, lbg, ubg = self._solver(kind)
+        # Multipliers carry over only from a solve of the same NLP (same kind).
+        hot = warm is not None and warm.ipopt.get("kind") == kind
+        solver, lbg, ubg = self._solver(kind, hot)
         lbx, ubx = self._bounds(kind, scale)
+        if kind == "min_time" and warm is not None:
+            T = warm.duration  # T is a variable: start from the previous one
         x0 = self._initial(kind, T, warm)
         p = scale if kind == "min_time" else np.concatenate([[T], scale])
+        args = dict(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=p)
+        if hot:
+            args.update(lam_x0=warm.ipopt["lam_x"], lam_g0=warm.ipopt["lam_g"])
         t0 = _time.perf_counter()
-        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=p)
+        sol = solver(**args)
         elapsed = _time.perf_counter() - t0
         st = solver.stats()
         return sol, st["return_status"], int(st.get("iter_count", 0)), elapsed
@@ -427,7 +441,9 @@ class Section5Problem:
                 return None, status, iters, total
             Tk, s, v, a, u = self._unpack(kind, np.asarray(sol["x"]).ravel(), T)
             traj = Section5Trajectory(kind, Tk, np.linspace(0.0, Tk, self.N + 1), s, v, a, u,
-                                      status=status, iterations=iters, solve_time=total, backoffs=backoff)
+                                      status=status, iterations=iters, solve_time=total, backoffs=backoff,
+                                      ipopt={"kind": kind, "lam_x": np.asarray(sol["lam_x"]).ravel(),
+                                             "lam_g": np.asarray(sol["lam_g"]).ravel()})
             ratio = self.verify(traj)
             over = self._overshoot(ratio)
             if over.max() <= 1.0 + LIMIT_RTOL:
