@@ -382,10 +382,11 @@ class Section5Problem:
             s, v, a, _ = shape_trajectory(dynamic_timing.triangular_shape, T, tk)
             tm_ = (tk[:-1] + tk[1:]) / 2
             u = shape_trajectory(dynamic_timing.triangular_shape, T, tm_)[3]
-        else:
+        else:  # time-scaled to T and resampled on this problem's knots
             r = traj.duration / T
-            s, v, a = traj.sigma, traj.sigma_d * r, traj.sigma_dd * r**2
-            u = traj.jerk * r**3
+            s, v, a, _ = traj.path_parameter(tk * r)
+            v, a = v * r, a * r**2
+            u = traj.path_parameter((tk[:-1] + tk[1:]) / 2 * r)[3] * r**3
         x = [s, v, a, u]
         if kind == CARTESIAN_MINMAX_JERK:
             jv = [self._jerk_values(s[:-1], v[:-1], a[:-1], u), self._jerk_values(s[1:], v[1:], a[1:], u)]
@@ -413,7 +414,7 @@ class Section5Problem:
 
     def _run(self, kind, T, warm, scale):
         # Multipliers carry over only from a solve of the same NLP (same kind).
-        hot = warm is not None and warm.ipopt.get("kind") == kind
+        hot = warm is not None and warm.ipopt.get("kind") == kind and warm.jerk.size == self.N
         solver, lbg, ubg = self._solver(kind, hot)
         lbx, ubx = self._bounds(kind, scale)
         if kind == "min_time" and warm is not None:
