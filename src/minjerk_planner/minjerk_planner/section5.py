@@ -278,8 +278,10 @@ class Section5Problem:
             M, C, D, E = (interp(k, x) for k, x in zip("mcde", (mm, cc, dd, ee)))
             outs.append((M(s) * a + C(s) * v**2 + D(s) * v + E(s)) / lim.tau)
         # Normalised by the limits: each entry must lie in [-1, 1] (times the back-off).
-        self._F_state = ca.Function("state", [s, v, a], [ca.vertcat(*outs)])
-        self._F_jerk = ca.Function("jerk", [s, v, a, u], [qddd])
+        # Expanded to SX per point (fast to evaluate and differentiate) and mapped over
+        # the points in MX: expanding the whole NLP instead costs ~20x more to build.
+        self._F_state = ca.Function("state", [s, v, a], [ca.vertcat(*outs)]).expand()
+        self._F_jerk = ca.Function("jerk", [s, v, a, u], [qddd]).expand()
         self._n_state = len(outs) * n
         self.jerk_scale = lim.j
 
