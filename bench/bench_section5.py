@@ -91,7 +91,7 @@ def bench_section5(table, tm, T0, T1, q0, grids, toppra_grid, repeats):
           f"{np.round(top_jerk, 0).tolist()} rad/s^3 against j_max {table.j_max.tolist()}; "
           f"**{fmt_t(t_top)}** per solve (median). Triangular T_min under all limits "
           f"(dynamic_timing.path_t_min): {tri.t_min:.4f} s ({tri.limit} of {table.joint_names[tri.joint]}).\n")
-    print("- *cold*: a new `Section5Problem` (interpolants, NLP, CasADi expand, IPOPT set-up) and "
+    print("- *cold*: a new `Section5Problem` (path samples, interpolants, NLP graph, IPOPT set-up) and "
           "`solve()` from the triangular warm start;")
     print("- *IPOPT cold*: IPOPT's own time in that solve (from the triangular profile);")
     print(f"- *warm*: `solve(kind, {T_PAPER}, warm=...)` on a built problem from the solution at "

@@ -22,7 +22,9 @@ Limits are imposed at the knots (with both one-sided jerks) and at the interval
 midpoints; the energy is integrated by Simpson's rule per interval. The path
 functions g', g'', g''' and the torque coefficients enter the NLP as cubic
 B-spline interpolants over ``n_path`` points of sigma; CasADi differentiates
-them and IPOPT solves. Duration 0 = the minimum time under all these limits
+them and IPOPT solves. Where a joint's g' changes sign the Coulomb term of e(s)
+jumps; the interpolant spreads the jump over one grid cell, and the verification
+below (with the exact jump) covers the difference. Duration 0 = the minimum time under all these limits
 (minimise T with the same constraints); at T_min the feasible set shrinks to
 one trajectory, which is returned.
 
@@ -235,7 +237,6 @@ class Section5Problem:
         self._check_path(n_path)
         self._build_functions(n_path)
         self._solvers = {}
-        self._warm = {}
         self._t_min = None
 
     # -- set-up
@@ -278,12 +279,11 @@ class Section5Problem:
             M, C, D, E = (interp(k, x) for k, x in zip("mcde", (mm, cc, dd, ee)))
             outs.append((M(s) * a + C(s) * v**2 + D(s) * v + E(s)) / lim.tau)
         # Normalised by the limits: each entry must lie in [-1, 1] (times the back-off).
-        # Expanded to SX per point (fast to evaluate and differentiate) and mapped over
-        # the points in MX: expanding the whole NLP instead costs ~20x more to build.
+        # Expanded to SX per point (faster to evaluate and differentiate than MX), then
+        # mapped over the points in the NLP.
         self._F_state = ca.Function("state", [s, v, a], [ca.vertcat(*outs)]).expand()
         self._F_jerk = ca.Function("jerk", [s, v, a, u], [qddd]).expand()
         self._n_state = len(outs) * n
-        self.jerk_scale = lim.j
 
     def _build(self, kind, warm):
         """NLP for ``kind`` (a Section 5 kind, or "min_time"), T a parameter unless min_time."""
