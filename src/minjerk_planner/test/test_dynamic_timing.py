@@ -159,3 +159,38 @@ def test_bad_arguments_refused(section6):
         dt.joint_t_min("cartesian_triangular", q0, qf, TABLE, TM)
     with pytest.raises(ValueError, match="no limit bounds"):
         dt.joint_t_min(profiles.MIN_ENERGY, q0, q0, TABLE, TM, limits=(dt.VELOCITY,))
+
+
+# ---------------------------------------------------------------- the torque model
+
+
+def test_inverse_dynamics_inverts_pinocchio_aba(oracle_model):
+    # ABA (a different algorithm) on the oracle model: the torque minus friction
+    # accelerates the arm by exactly the requested qdd, armature included.
+    from minjerk_planner.dynamics import friction_torque, inverse_dynamics
+
+    model, data = oracle_model
+    rng = np.random.default_rng(3)
+    q = rng.uniform(TABLE.q_min, TABLE.q_max, (20, 6))
+    qd = rng.uniform(-1, 1, (20, 6)) * TABLE.v_max
+    qdd = rng.uniform(-1, 1, (20, 6)) * TABLE.a_max
+    tau = inverse_dynamics(TM, q, qd, qdd)
+    fr = friction_torque(TM, qd)
+    np.testing.assert_allclose(fr, TABLE.B * TABLE.G**2 * qd + np.where(qd > 0, TABLE.coulomb_pos,
+                                                                         -TABLE.coulomb_neg), rtol=1e-12)
+    for k in range(q.shape[0]):
+        np.testing.assert_allclose(pin.aba(model, data, q[k], qd[k], tau[k] - fr[k]), qdd[k], atol=1e-9)
+
+
+def test_path_form_reproduces_inverse_dynamics(section6):
+    from minjerk_planner.dynamics import inverse_dynamics, path_coefficients
+
+    T0, T1, q0, _ = section6
+    path = CartesianLinePath(T0, T1, q0, TABLE, CONF)
+    rng = np.random.default_rng(4)
+    s = rng.uniform(0, 1, 25)
+    sd, sdd = rng.uniform(0, 2, (25, 1)), rng.uniform(-5, 5, (25, 1))
+    g0, g1, g2 = path(s, 0), path(s, 1), path(s, 2)
+    m, c, d, e = path_coefficients(TM, g0, g1, g2)
+    tau = inverse_dynamics(TM, g0, g1 * sd, g1 * sdd + g2 * sd**2)
+    np.testing.assert_allclose(m * sdd + c * sd**2 + d * sd + e, tau, atol=1e-9)
