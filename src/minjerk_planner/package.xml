@@ -14,9 +14,12 @@
   <exec_depend>puma_description</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+  <exec_depend>casadi</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>pinocchio</test_depend>
   <test_depend>ruckig</test_depend>
+  <test_depend>toppra</test_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>
