@@ -59,6 +59,8 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
+from puma_description import config_file, friction_torque, urdf_path
+
 SIM_FILE = "sim.yaml"
 PROFILES = ("ideal", "realistic")
 
@@ -111,25 +113,8 @@ _COMMON_KEYS = {"gravity": list, "max_joint_velocity": float, "limit_tolerance":
 
 
 def default_sim_config_path() -> pathlib.Path:
-    """The suite's ``sim.yaml``: ``$MINJERK_CONFIG_DIR``, else the installed share of
-    puma_sim, else puma_description's config directory, else the source tree."""
-    candidates = []
-    env = os.environ.get("MINJERK_CONFIG_DIR")
-    if env:
-        candidates.append(pathlib.Path(env) / SIM_FILE)
-    for pkg in ("puma_sim", "puma_description"):
-        try:
-            from ament_index_python.packages import get_package_share_directory
-
-            candidates.append(pathlib.Path(get_package_share_directory(pkg)) / "config" / SIM_FILE)
-        except Exception:  # not installed, or no ament index on this path
-            pass
-    here = pathlib.Path(__file__).resolve()
-    candidates += [parent / "config" / SIM_FILE for parent in here.parents]
-    for c in candidates:
-        if c.exists():
-            return c
-    raise FileNotFoundError(f"cannot find config/{SIM_FILE}; set MINJERK_CONFIG_DIR")
+    """The suite's ``sim.yaml`` (``puma_description.config_file``: one lookup rule for all)."""
+    return config_file(SIM_FILE)
 
 
 def _check_keys(where: str, raw, spec) -> None:
@@ -201,19 +186,8 @@ def load_sim_config(path=None, profile: str | None = None) -> dict:
     return validate_sim_config(cfg)
 
 
-def default_urdf_path() -> pathlib.Path:
-    """``puma560.urdf`` of puma_description: the installed share directory, else the source tree."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        p = pathlib.Path(get_package_share_directory("puma_description")) / "urdf" / "puma560.urdf"
-        if p.exists():
-            return p
-    except Exception:  # not installed, or no ament index on this path
-        pass
-    from puma_description import generate_urdf
-
-    return generate_urdf.URDF_FILE
+#: ``puma560.urdf`` of puma_description (its ``urdf_path``; kept under this name for callers)
+default_urdf_path = urdf_path
 
 
 def urdf_with_payload(urdf: str, mass: float, com, inertia, parent: str = "flange") -> str:
@@ -391,13 +365,11 @@ class Plant:
     def friction(self, qd) -> np.ndarray:
         """Resisting friction torque ``f(qd)`` of the profile (N m): the joints get ``tau - f``.
 
-        ``f = B G^2 qd + |G| Tc(qd)`` with the Coulomb level ``|Tc+| |G|`` for qd > 0,
-        ``|Tc-| |G|`` for qd < 0 (roboticstoolbox ``Link.friction`` is ``-f`` for
-        ``|qd| >> width``), smoothed as ``tanh(qd / width)``.
+        The suite's one law (``puma_description.friction_torque``) with the profile's
+        switches and its ``tanh(qd / width)`` smoothing; roboticstoolbox ``Link.friction``
+        is ``-f`` for ``|qd| >> width``.
         """
-        qd = np.asarray(qd, dtype=float)
-        s = np.tanh(qd / self._width)
-        return self._viscous * qd + np.where(s > 0, self._coulomb_pos, self._coulomb_neg) * s
+        return friction_torque(qd, self._viscous, self._coulomb_pos, self._coulomb_neg, self._width)
 
     def _read(self):
         states = pb.getJointStates(self._body, self._idx, physicsClientId=self._client)

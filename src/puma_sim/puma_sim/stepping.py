@@ -21,8 +21,10 @@ Modes
     ``tick(now)`` is called by a wall-clock timer at 1/dt; each tick steps once
     with the latest valid torque held (zero-order hold). A tick with no fresh
     command since the previous one counts as ``missing_commands``; a command
-    answering an older state than the latest published one counts as
-    ``late_commands``; wall-clock gaps of more than 1.5 dt between ticks count
+    answering an older state than the latest published one, but no older than
+    ``command_max_age`` s of sim time, is used and counts as ``late_commands``;
+    one older than that (e.g. stamped 0 s), or stamped ahead of the current
+    state, is refused (``stale_commands``); wall-clock gaps of more than 1.5 dt between ticks count
     the skipped periods as ``overruns``. The arm is braked (``Plant.brake()``,
     position held) before the first command, after a reset until the next
     command, and when no valid command came for ``command_timeout`` s; a valid
@@ -31,6 +33,27 @@ Modes
 In both modes an exception from the plant while stepping is caught, counted
 (``faults``) and answered with a brake step; the brake stays on until the next
 valid command.
+
+One commander
+-------------
+Every command carries its sender's id (``header.frame_id``, e.g.
+``/ct_pid_controller#3f2a9c01``). The arm is free at start-up, after a reset and
+after ``release()``; the first command the sim would apply (valid values, and the
+stamp of the current state: lockstep exactly, realtime within
+``command_max_age``) claims it for its id. From then on commands with another id,
+or with no id, are refused (``foreign_commands`` / ``anonymous_commands``, by id in
+``foreign_ids``), logged (throttled) and reported at WARN in the next
+diagnostics, naming the ids. ``holder`` is the id in force ("" = free); the node
+publishes it whenever it changes. This keeps a second, honest-but-wrong commander
+(a forgotten script, a second controller) off the arm and makes it visible; it
+does not authenticate anyone: any process on the graph may copy the holder's id.
+
+Watchdog
+--------
+In lockstep the sim waits for commands forever (sim time stands still). When no
+command was applied for ``watchdog_timeout`` s of wall time (the commander is
+gone, or never came), ``diagnostics()`` is WARN and names the last commander, and
+``watchdog(now)`` logs it once per silence.
 """
 from __future__ import annotations
 
@@ -170,6 +193,11 @@ class Counters:
     faults: int = 0                 # exceptions caught while handling a command or a tick
     resets: int = 0
     rejected_resets: int = 0
+    foreign_commands: int = 0       # refused: another commander holds the arm
+    anonymous_commands: int = 0     # refused: no commander id (empty header.frame_id)
+    stale_commands: int = 0         # realtime, refused: stamp older than command_max_age, or ahead
+    claims: int = 0                 # times a commander claimed the arm
+    releases: int = 0               # times the arm was freed (release or reset) while held
 
     @property
     def rejected_commands(self) -> int:
@@ -192,6 +220,7 @@ class _Window:
     rejected: int
     limit_hits: int
     faults: int
+    refused: int
 
 
 class SimStepper:
@@ -203,11 +232,14 @@ class SimStepper:
     """
 
     def __init__(self, plant, mode: str = "lockstep", *, command_timeout: float = 0.1,
+                 command_max_age: float = 0.05, watchdog_timeout: float = 1.0,
                  log=None, throttle_period: float = 2.0, clock=time.monotonic):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-        if not (math.isfinite(command_timeout) and command_timeout > 0):
-            raise ValueError(f"command_timeout must be > 0 s, got {command_timeout!r}")
+        for name, value in (("command_timeout", command_timeout), ("command_max_age", command_max_age),
+                            ("watchdog_timeout", watchdog_timeout)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be > 0 s, got {value!r}")
         self.plant = plant
         self.mode = mode
         self.lockstep = mode == "lockstep"
@@ -215,6 +247,8 @@ class SimStepper:
         self.joint_names = tuple(plant.joint_names)
         self.dt_ns = dt_to_ns(plant.dt)
         self.command_timeout = float(command_timeout)
+        self.command_max_age = float(command_max_age)
+        self.watchdog_timeout = float(watchdog_timeout)
         self.validator = CommandValidator(self.joint_names)
         self.counters = Counters()
         self.log = log or _log_nothing
@@ -231,6 +265,13 @@ class SimStepper:
         self._fresh = False
         self._last_tick_wall: float | None = None
         self._window: _Window | None = None
+        self.holder = ""                # the commander id that holds the arm; "" = free
+        self.last_commander = ""        # the last id that held it (kept after a release)
+        self.foreign_ids: dict[str, int] = {}   # refused id ("" = none) -> count
+        self._foreign_window: set = set()       # refused ids since the last diagnostics
+        self._started_wall = clock()
+        self._last_applied_wall: float | None = None
+        self._watchdog_said = False
         if not self.lockstep:
             self._engage_brake("waiting for the first command", count=False)
 
@@ -317,13 +358,17 @@ class SimStepper:
         self._say("fault", ERROR, f"{what}; braking (position held) until the next valid command", now)
         return self._brake_step(now)
 
-    def command(self, names, efforts, stamp_ns: int, now: float | None = None) -> bool:
-        """Handle one effort command; True when the state advanced (publish it)."""
+    def command(self, names, efforts, stamp_ns: int, now: float | None = None,
+                commander: str = "") -> bool:
+        """Handle one effort command from ``commander`` (its id); True when the state advanced."""
         now = self.clock() if now is None else now
         try:
             tau = self.validator(names, efforts)
         except CommandError as e:
             self._reject(e, now)
+            return False
+        if not commander or (self.holder and commander != self.holder):
+            self._refuse_commander(commander, now)
             return False
         if self.lockstep:
             if stamp_ns != self.stamp_ns:
@@ -332,20 +377,98 @@ class SimStepper:
                                          f"state is {self.stamp_ns / NS:.9f} s "
                                          f"({self.counters.ignored_commands} ignored so far)", now)
                 return False
+            self._claim(commander, now)
             self.counters.accepted_commands += 1
+            self._applied(now)
             advanced, ok = self._step(tau, now)
             if ok:
                 self._release_brake(now)
             return advanced
-        # realtime: hold it for the next ticks
+        # realtime: a command answers one of the states published lately, else it is refused
+        age_ns = self.stamp_ns - stamp_ns
+        if age_ns < 0 or age_ns > self.command_max_age * NS:
+            self.counters.stale_commands += 1
+            self._say("stale", WARN, f"refused a command from {commander} stamped {stamp_ns / NS:.9f} s: "
+                                     f"the current state is {self.stamp_ns / NS:.9f} s and commands older than "
+                                     f"{self.command_max_age:g} s or ahead of it are refused "
+                                     f"({self.counters.stale_commands} so far)", now)
+            return False
+        self._claim(commander, now)
         self.counters.accepted_commands += 1
-        if stamp_ns < self.stamp_ns:
+        if age_ns > 0:
             self.counters.late_commands += 1
+        self._applied(now)
         self._tau_hold = tau
         self._last_good_wall = now
         self._fresh = True
         self._release_brake(now)
         return False
+
+    def _claim(self, commander: str, now) -> None:
+        if self.holder:
+            return
+        self.holder = self.last_commander = commander
+        self.counters.claims += 1
+        self._say(("claim", commander), OK, f"{commander} holds the arm: commands from any other id "
+                                            "are refused until a release or a reset", now)
+
+    def _refuse_commander(self, commander: str, now) -> None:
+        c = self.counters
+        if commander:
+            c.foreign_commands += 1
+        else:
+            c.anonymous_commands += 1
+        self.foreign_ids[commander] = self.foreign_ids.get(commander, 0) + 1
+        self._foreign_window.add(commander)
+        who = repr(commander) if commander else "a command without a commander id (empty header.frame_id)"
+        held = f"the arm is held by {self.holder}" if self.holder else "no id, no claim"
+        self._say(("foreign", commander), WARN,
+                  f"refused {who}: {held} ({self.foreign_ids[commander]} refused from it so far)", now)
+
+    def _applied(self, now) -> None:
+        self._last_applied_wall = now
+        if self._watchdog_said:
+            self._watchdog_said = False
+            self._say("watchdog_end", OK, f"commands resumed from {self.holder}", now)
+
+    def release(self, now: float | None = None, why: str = "release") -> tuple[bool, str]:
+        """Free the arm: the next valid command claims it. Returns (success, message)."""
+        now = self.clock() if now is None else now
+        if not self.holder:
+            return True, "the arm was free"
+        was = self.holder
+        self.holder = ""
+        self.counters.releases += 1
+        msg = f"{was} released the arm ({why}); the next valid command claims it"
+        self._say(("release", why), OK, msg, now)
+        return True, msg
+
+    def silence(self, now: float | None = None) -> float | None:
+        """Lockstep: wall seconds without an applied command, when over ``watchdog_timeout``; else None."""
+        if not self.lockstep:
+            return None
+        now = self.clock() if now is None else now
+        since = self._last_applied_wall if self._last_applied_wall is not None else self._started_wall
+        quiet = now - since
+        return quiet if quiet > self.watchdog_timeout else None
+
+    def _silence_text(self, quiet: float) -> str:
+        if self.last_commander:
+            return (f"no command for {quiet:.1f} s from {self.last_commander} "
+                    f"({'holds the arm' if self.holder else 'released'}): is it gone? "
+                    f"sim time stands still at {self.stamp_ns / NS:.3f} s")
+        return f"no command for {quiet:.1f} s since start-up: no commander has come"
+
+    def watchdog(self, now: float | None = None) -> bool:
+        """Lockstep watchdog: logs a WARN once per silence; True while silent."""
+        now = self.clock() if now is None else now
+        quiet = self.silence(now)
+        if quiet is None:
+            return False
+        if not self._watchdog_said:
+            self._watchdog_said = True
+            self.log(WARN, f"watchdog: {self._silence_text(quiet)}")
+        return True
 
     def tick(self, now: float | None = None) -> bool:
         """One realtime timer tick: step once (held torque, or brake). True if the state advanced."""
@@ -359,8 +482,9 @@ class SimStepper:
         if not self.braking and (self._last_good_wall is None
                                  or now - self._last_good_wall > self.command_timeout):
             self._engage_brake(f"no valid command for {self.command_timeout:g} s")
-            self._say("timeout", WARN, f"no valid /effort_command for more than {self.command_timeout:g} s: "
-                                       "braking, position held", now)
+            who = f" from {self.last_commander}" if self.last_commander else ""
+            self._say("timeout", WARN, f"no valid /effort_command{who} for more than "
+                                       f"{self.command_timeout:g} s: braking, position held", now)
         if self.braking:
             self._fresh = False
             return self._brake_step(now)
@@ -406,6 +530,7 @@ class SimStepper:
         self.stamp_ns = stamp
         self._at_limit = state.limit_hit.copy()
         self.counters.resets += 1
+        self.release(now, why="reset")
         if self.lockstep:
             self._release_brake(now)
         else:
@@ -427,29 +552,37 @@ class SimStepper:
         """(level, message, [(key, value-string), ...]) for one DiagnosticStatus.
 
         Level: ERROR while braked after a fault; WARN while braked otherwise, while
-        a joint is at a limit, or if commands were rejected or limits reached
-        since the previous report; else OK.
+        a joint is at a limit, while the lockstep watchdog sees no commands, or if
+        commands were rejected or refused (foreign, anonymous, stale) or limits
+        reached since the previous report (the message names the refused ids);
+        else OK.
         """
         now = self.clock() if now is None else now
         c = self.counters
+        refused = c.foreign_commands + c.anonymous_commands + c.stale_commands
         w = self._window
-        self._window = _Window(now, self.stamp_ns, c.rejected_commands, c.limit_hits, c.faults)
+        self._window = _Window(now, self.stamp_ns, c.rejected_commands, c.limit_hits, c.faults, refused)
         if w is None or now <= w.wall:
             rtf = float("nan")
-            new_rej = c.rejected_commands
-            new_lim = c.limit_hits
-            new_faults = c.faults
+            w = _Window(now, self.stamp_ns, 0, 0, 0, 0)
         else:
             rtf = (self.stamp_ns - w.stamp_ns) / NS / (now - w.wall)
-            new_rej = c.rejected_commands - w.rejected
-            new_lim = c.limit_hits - w.limit_hits
-            new_faults = c.faults - w.faults
+        new_rej = c.rejected_commands - w.rejected
+        new_lim = c.limit_hits - w.limit_hits
+        new_faults = c.faults - w.faults
+        new_refused = refused - w.refused
+        foreign_now = sorted(self._foreign_window)
+        self._foreign_window = set()
         at_limit = self.at_limit()
         parts = [f"{self.mode}, {c.steps} steps, t = {self.stamp_ns / NS:.3f} s"]
         level = OK
         if self.braking:
             level = ERROR if self.brake_reason.startswith("fault") else WARN
             parts.append(f"BRAKING ({self.brake_reason})")
+        quiet = self.silence(now)
+        if quiet is not None:
+            level = max(level, WARN)
+            parts.append(f"WATCHDOG: {self._silence_text(quiet)}")
         if at_limit:
             level = max(level, WARN)
             parts.append(f"at position limit: {', '.join(at_limit)}")
@@ -457,6 +590,11 @@ class SimStepper:
             if count:
                 level = max(level, WARN)
                 parts.append(f"{count} {what} since the last report")
+        if new_refused:
+            level = max(level, WARN)
+            ids = ", ".join(repr(i) if i else "(no id)" for i in foreign_now)
+            parts.append(f"{new_refused} commands refused since the last report"
+                         + (f" from {ids} (the arm is held by {self.holder or 'nobody'})" if ids else " (stale)"))
         values = [
             ("mode", self.mode),
             ("profile", str(getattr(self.plant, "profile", ""))),
@@ -465,6 +603,10 @@ class SimStepper:
             ("braking", str(self.braking).lower()),
             ("brake_reason", self.brake_reason),
             ("joints_at_limit", ",".join(at_limit)),
+            ("commander", self.holder),
+            ("last_commander", self.last_commander),
+            ("foreign_ids", ",".join(f"{i or '(no id)'}:{n}" for i, n in sorted(self.foreign_ids.items()))),
+            ("seconds_without_command", "" if quiet is None else f"{quiet:.3f}"),
         ]
         values += [(k, str(v)) for k, v in c.as_dict().items()]
         values.append(("last_error", self.last_error))

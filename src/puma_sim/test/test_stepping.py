@@ -1,4 +1,5 @@
 """SimStepper (the node's decisions) on the real PyBullet plant, without rclpy."""
+import functools
 import math
 
 import numpy as np
@@ -15,6 +16,7 @@ URDF = default_urdf_path()
 NAMES = list(TABLE.joint_names)
 Q0 = np.array([0.1, 0.6, -0.9, 0.2, 0.5, -0.3])
 MS = 1_000_000  # dt = 1 ms in ns
+CTRL = "/ct_pid_controller#3f2a9c01"   # the commander id of the tests' controller
 
 
 class Wall:
@@ -31,13 +33,16 @@ class Wall:
 def make():
     plants = []
 
-    def _make(mode="lockstep", profile="ideal", q0=Q0, **kw):
+    def _make(mode="lockstep", profile="ideal", q0=Q0, as_commander=CTRL, **kw):
+        """A stepper; ``as_commander``: the id its ``command`` calls carry by default."""
         plant = Plant(TABLE, URDF, load_sim_config(profile=profile), dt=1e-3)
         plants.append(plant)
         plant.reset(q0)
         logs = []
         st = SimStepper(plant, mode, log=lambda lvl, text: logs.append((lvl, text)), **kw)
         st.logs = logs
+        if as_commander is not None:
+            st.command = functools.partial(st.command, commander=as_commander)
         return st
 
     yield _make
@@ -173,6 +178,7 @@ def test_a_plant_exception_brakes_and_the_node_keeps_serving(make):
     for mode in ("lockstep", "realtime"):
         logs = []
         st = SimStepper(plant, mode, log=lambda lvl, text: logs.append((lvl, text)))
+        st.command = functools.partial(st.command, commander=CTRL)
         wall = 10.0
         st.command(NAMES, gravity(st.state.q), st.stamp_ns, wall)
         if mode == "realtime":
@@ -306,3 +312,104 @@ def test_diagnostics_ok_when_quiet(make):
     assert level == OK and message.startswith("lockstep, 10 steps")
     assert d["mode"] == "lockstep" and d["profile"] == "ideal" and d["braking"] == "false"
     assert d["sim_time"] == "0.010000000" and d["realtime_factor"] == "0.000"
+
+
+# ---------------------------------------------------------------- one commander, watchdog
+
+INTRUDER = "/intruder#deadbeef"
+
+
+def test_first_commander_claims_and_the_arm_follows_only_it(make):
+    st = make(as_commander=None)
+    assert st.holder == ""
+    push = 20.0 * np.eye(6)[1]
+    # no id: refused, counted, no claim, no step
+    assert st.command(NAMES, gravity(Q0), 0) is False
+    assert st.holder == "" and st.counters.anonymous_commands == 1 and st.stamp_ns == 0
+    # a command for another state does not claim either
+    assert st.command(NAMES, gravity(Q0), 7 * MS, commander=INTRUDER) is False and st.holder == ""
+    assert st.command(NAMES, gravity(Q0), 0, commander=CTRL) is True
+    assert st.holder == CTRL and st.counters.claims == 1
+    for _ in range(300):
+        # the intruder answers every state first, with its stamp, pushing joint 2
+        assert st.command(NAMES, gravity(st.state.q) + push, st.stamp_ns, commander=INTRUDER) is False
+        assert st.command(NAMES, gravity(st.state.q), st.stamp_ns, commander=CTRL) is True
+    assert np.max(np.abs(st.state.q - Q0)) < 1e-9, "the arm followed only its commander"
+    assert st.counters.foreign_commands == 300 and st.foreign_ids == {"": 1, INTRUDER: 300}
+    assert any(lvl == WARN and INTRUDER in text and CTRL in text for lvl, text in st.logs)
+    level, message, values = st.diagnostics()
+    d = dict(values)
+    assert level == WARN and INTRUDER in message and "held by " + CTRL in message, message
+    assert d["commander"] == CTRL and d["foreign_commands"] == "300" and f"{INTRUDER}:300" in d["foreign_ids"]
+    # the next report without intruders is OK again, the counts stay
+    st.command(NAMES, gravity(st.state.q), st.stamp_ns, commander=CTRL)
+    level, message, values = st.diagnostics()
+    assert level == OK and dict(values)["foreign_commands"] == "300", message
+
+
+@pytest.mark.parametrize("free", ["release", "reset"])
+def test_release_or_reset_frees_the_arm_for_the_next_commander(make, free):
+    st = make(as_commander=None)
+    st.command(NAMES, gravity(Q0), 0, commander=CTRL)
+    ok, msg = st.release() if free == "release" else st.reset(Q0)
+    assert ok and st.holder == "" and st.last_commander == CTRL and st.counters.releases == 1, msg
+    push = 20.0 * np.eye(6)[1]
+    for _ in range(100):
+        st.command(NAMES, gravity(st.state.q) + push, st.stamp_ns, commander=INTRUDER)
+    assert st.holder == INTRUDER and st.counters.claims == 2
+    assert st.state.q[1] - Q0[1] > 1e-3, "the new holder drives the arm"
+    assert st.command(NAMES, gravity(st.state.q), st.stamp_ns, commander=CTRL) is False
+    assert st.counters.foreign_commands == 1
+    assert st.release() == (True, f"{INTRUDER} released the arm (release); the next valid command claims it")
+    assert st.release() == (True, "the arm was free")
+
+
+def test_realtime_refuses_stale_and_future_stamps(make):
+    wall = Wall()
+    st = make("realtime", clock=wall, command_max_age=0.01, as_commander=None)
+    for _ in range(100):
+        wall.t += 1e-3
+        st.tick()
+    assert st.stamp_ns == 100 * MS
+    # stamped 0 s (not answering a recent state), or ahead of the current state: refused, no claim
+    for stamp in (0, 50 * MS, 101 * MS):
+        st.command(NAMES, gravity(Q0), stamp, commander=INTRUDER)
+    assert st.counters.stale_commands == 3 and st.holder == "" and st.braking
+    assert any(lvl == WARN and "stamped 0.000000000 s" in text for lvl, text in st.logs)
+    # within command_max_age: applied (late), claims
+    st.command(NAMES, gravity(Q0), 95 * MS, commander=CTRL)
+    assert st.holder == CTRL and not st.braking and st.counters.late_commands == 1
+    level, message, _ = st.diagnostics()
+    assert level == WARN and "refused" in message, message
+
+
+def test_lockstep_watchdog_speaks_and_names_the_last_commander(make):
+    wall = Wall()
+    st = make(clock=wall, watchdog_timeout=0.5, as_commander=None)
+    assert st.diagnostics()[0] == OK, "just started"
+    wall.t += 0.6
+    assert st.watchdog() is True
+    level, message, values = st.diagnostics()
+    assert level == WARN and "no commander has come" in message, message
+    for _ in range(10):
+        st.command(NAMES, gravity(st.state.q), st.stamp_ns, commander=CTRL)
+        wall.t += 1e-3
+    assert st.watchdog() is False and st.diagnostics()[0] == OK
+    wall.t += 0.4
+    assert st.diagnostics()[0] == OK, "not yet"
+    wall.t += 0.2
+    st.logs.clear()
+    assert st.watchdog() and st.watchdog(), "silent"
+    assert [text for lvl, text in st.logs if lvl == WARN] == [
+        f"watchdog: no command for 0.6 s from {CTRL} (holds the arm): is it gone? sim time stands still at 0.010 s"
+    ], "said once per silence"
+    level, message, values = st.diagnostics()
+    assert level == WARN and CTRL in message and float(dict(values)["seconds_without_command"]) > 0.5
+    # commands again: OK; foreign commands do not feed the watchdog
+    st.command(NAMES, gravity(st.state.q), st.stamp_ns, commander=CTRL)
+    assert st.diagnostics()[0] == OK
+    wall.t += 0.6
+    st.command(NAMES, gravity(st.state.q), st.stamp_ns, commander=INTRUDER)
+    assert st.watchdog()
+    # realtime has its brake instead
+    assert make("realtime", clock=wall, watchdog_timeout=0.5).watchdog(wall.t + 10) is False
