@@ -19,6 +19,8 @@ PARAMS = CONFIG / "puma_sim.yaml"
 NAMES = [f"joint_{i}" for i in range(1, 7)]
 Q0 = [0.1, 0.6, -0.9, 0.2, 0.5, -0.3]
 MS = 1_000_000
+#: the commander id the test's commander sends in header.frame_id (protocol 3 of the contracts)
+TEST_ID = "/test_client#0000c0de"
 
 
 def start_sim(launch, **params):
@@ -33,9 +35,9 @@ def start_sim(launch, **params):
 def gravity():
     import pinocchio as pin
 
-    from puma_sim.plant import default_urdf_path
+    from puma_description import urdf_path
 
-    model = pin.buildModelFromUrdf(str(default_urdf_path()))
+    model = pin.buildModelFromUrdf(str(urdf_path()))
     data = model.createData()
     zero = np.zeros(model.nv)
     return lambda q: pin.rnea(model, data, np.asarray(q, dtype=float), zero, zero).copy()
@@ -44,7 +46,7 @@ def gravity():
 class SimClient:
     """The test's side of the graph; ``commander(q, qd, stamp_ns) -> tau`` answers each state."""
 
-    def __init__(self, node, commander=None):
+    def __init__(self, node, commander=None, commander_id=TEST_ID):
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
@@ -55,6 +57,8 @@ class SimClient:
 
         self.node = node
         self.commander = commander
+        self.commander_id = commander_id
+        self.holders = []         # every /puma_sim/commander message, in order
         self.states = []          # (stamp_ns, q, qd, tau) of each new stamp, in order
         self.received = 0         # every /joint_states message, re-publications included
         self.stamps_seen = []
@@ -71,6 +75,7 @@ class SimClient:
             node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10),
             node.create_subscription(Clock, "/clock", self._on_clock, 10),
             node.create_subscription(String, "/robot_description", self._on_description, latched),
+            node.create_subscription(String, "/puma_sim/commander", lambda m: self.holders.append(m.data), latched),
         ]
         self.reset_client = node.create_client(Reset, "/puma_sim/reset")
         self.Reset = Reset
@@ -110,6 +115,7 @@ class SimClient:
     def send(self, effort, stamp_ns, names=NAMES):
         m = self.JointState()
         m.name = list(names)
+        m.header.frame_id = self.commander_id
         m.effort = array("d", np.asarray(effort, dtype=float).tobytes())
         m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
         self.pub.publish(m)

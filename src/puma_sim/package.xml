@@ -13,6 +13,8 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>minjerk_interfaces</exec_depend>
   <exec_depend>puma_description</exec_depend>
+  <exec_depend>minjerk_common</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- pybullet and pinocchio come from the workspace venv (requirements.txt) -->

@@ -30,11 +30,27 @@ Publishes
     every ``diagnostics_period`` s and at once when the brake engages or
     releases: mode, steps, sim time, real-time factor, braking and why,
     rejected/ignored/late/missing commands, overruns, limit hits, faults).
-Service
+    ``/puma_sim/commander`` (std_msgs/String, reliable, transient local, depth 1):
+    the id of the commander holding the arm ("" = free), on every change.
+Services
     ``~/reset`` (minjerk_interfaces/srv/Reset): the arm at the given positions
     (one per joint, sim joint order, finite, within the URDF limits), at rest.
     The reset state gets the next stamp (t + dt). Refused with a message
-    otherwise.
+    otherwise. A reset frees the arm.
+    ``~/release`` (std_srvs/Trigger): frees the arm; the next valid command
+    claims it.
+
+One commander (docs/CONVENTIONS.md; ``stepping`` decides): each command carries
+its commander id in ``header.frame_id``; the first valid one claims the arm, any
+other id (or none) is refused, counted and reported at WARN on /diagnostics
+naming it. Not authentication: it keeps a second well-meaning commander off the
+arm; SROS2 (DDS security) is what keeps a hostile one off.
+
+Parameters: the ``SCHEMA`` below (``minjerk_common.params``), loaded from
+``config/puma_sim.yaml``. What shapes the plant (dt, profile, sim_config, mode,
+urdf_path, table_path, gui, initial_positions) is read-only; timeouts, periods
+and the log throttle change at run time (``ros2 param set``) and take effect at
+once, or are refused with the reason.
 
 Modes (parameter ``mode``)
     ``lockstep`` (default): the protocol of docs/CONVENTIONS.md. The state with
@@ -42,12 +58,14 @@ Modes (parameter ``mode``)
     one step and the state t_{k+1} published from within the command's
     callback. Until then the state is re-published every
     ``lockstep_republish_period`` s of wall time. Commands stamped for another
-    state are ignored (counted). Stamps are integer nanoseconds (k * dt), so the
+    state are ignored (counted). With no command for ``lockstep_watchdog_timeout``
+    s the diagnostics turn WARN and name the last commander (it is gone). Stamps are integer nanoseconds (k * dt), so the
     echo matches exactly, and the same command sequence gives bit-identical
     ``joint_states``.
     ``realtime``: a steady-clock timer at 1/dt steps the plant with the latest
     valid torque held (zero-order hold), counting missing and late commands and
-    skipped timer periods. Before the first command, after a reset, and when no
+    skipped timer periods; a command stamped more than ``command_max_age`` s
+    before the current state (or after it) is refused. Before the first command, after a reset, and when no
     valid command arrived for ``command_timeout`` s, the plant brakes
     (``Plant.brake()``: position held exactly).
 
@@ -55,10 +73,8 @@ Nothing raises out of a callback: exceptions are caught, logged and answered
 with a brake step. Timers run on the steady clock, so the node never waits for
 its own ``/clock`` (do not set ``use_sim_time`` on it).
 
-Executor: rclpy's ``EventsExecutor`` (a 24-30 us dispatch against 110-270 us
-for the SingleThreadedExecutor, bench/bench_closed_loop.py), spun with
-``spin_once`` in a loop because its ``spin()`` ignores SIGINT in rclpy 7.1.
-Publishers and messages are created
+Main: ``minjerk_common.spin.run`` (one FATAL line for a bad start-up value,
+Ctrl-C without a traceback, rclpy's EventsExecutor). Publishers and messages are created
 once; per step the node fills the preallocated JointState/Clock messages
 (``array('d')`` from the state's bytes, which the generated setters take
 without per-element checks) and publishes. See bench/bench_sim_lockstep.py
@@ -75,125 +91,173 @@ from array import array
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
+from std_srvs.srv import Trigger
 
+from minjerk_common import names
+from minjerk_common.params import Param, ParameterSet
+from minjerk_common.spin import run
 from minjerk_interfaces.srv import Reset
-from puma_description import load_table
+from puma_description import load_table, urdf_path
 
-from .plant import PROFILES, Plant, default_urdf_path, load_sim_config
+from .plant import PROFILES, Plant, load_sim_config
 from .stepping import ERROR, MODES, NS, OK, WARN, SimStepper, dt_to_ns
 
-NODE_NAME = "puma_sim"
+NODE_NAME = names.SIM_NODE
+INF = math.inf
 
-PARAMETERS = (
-    ("profile", "realistic", f"Plant profile of the sim config file: one of {list(PROFILES)}."),
-    ("sim_config", "", "Plant-profile file (plain YAML, puma_sim.plant.load_sim_config); "
-     "'' = the suite's config/sim.yaml."),
-    ("mode", "lockstep", "'lockstep': step once per /effort_command answering the current state "
-     "(docs/CONVENTIONS.md); 'realtime': a wall-clock timer at 1/dt, latest torque held."),
-    ("dt", 0.001, "Integration step (s); sim time advances by dt per step (a whole number of ns)."),
-    ("initial_positions", [0.0] * 6, "Joint positions (rad, sim joint order) at start, at rest."),
-    ("command_timeout", 0.1, "realtime: wall time (s) without a valid command before the arm brakes "
-     "(position held)."),
-    ("lockstep_republish_period", 0.1, "lockstep: wall time (s) after which an unanswered state is "
-     "published again (so a late subscriber gets started)."),
-    ("diagnostics_period", 1.0, "Wall time (s) between /diagnostics reports."),
-    ("clock_period", 0.01, "Sim time (s) between two /clock messages; every /joint_states carries its "
-     "exact stamp, so nodes on sim time need no more (a /clock per 1 ms step costs each of them a "
-     "dispatch per step)."),
-    ("log_throttle_period", 2.0, "Minimum wall time (s) between two log lines of one kind "
-     "(rejected commands, limits, faults)."),
-    ("gui", False, "Open the PyBullet GUI (needs a display)."),
-    ("urdf_path", "", "URDF the plant loads and /robot_description publishes; '' = the installed "
-     "puma_description share urdf/puma560.urdf (ament index)."),
-    ("table_path", "", "PUMA table (puma_description.load_table); '' = the suite's config/puma560.yaml."),
+
+def _whole_ns(name):
+    def check(value):
+        try:
+            dt_to_ns(value)
+        except ValueError as e:
+            return f"{name}: {e}"
+        return None
+    return check
+
+
+def _path(name):
+    def check(value):
+        return f"{name} is an empty path: leave it unset for the default" if value == "" else None
+    return check
+
+
+#: every parameter of the node, once (``ros2 param describe puma_sim <name>`` shows the rules)
+SCHEMA = (
+    Param("profile", "realistic", "Plant profile of the sim config file.", choices=PROFILES, read_only=True),
+    Param("sim_config", None, "Plant-profile file (plain YAML, puma_sim.plant.load_sim_config); "
+          "unset = the suite's config/sim.yaml.", type="string", read_only=True, check=_path("sim_config")),
+    Param("mode", "lockstep", "'lockstep': step once per /effort_command answering the current state "
+          "(docs/CONVENTIONS.md); 'realtime': a wall-clock timer at 1/dt, latest torque held.",
+          choices=MODES, read_only=True),
+    Param("dt", 0.001, "Integration step; sim time advances by dt per step (a whole number of ns).",
+          unit="s", range=(0.0, 0.1), exclusive_min=True, read_only=True, check=_whole_ns("dt")),
+    Param("initial_positions", [0.0] * 6, "Joint positions at start (sim joint order, within the URDF "
+          "limits), at rest.", unit="rad", length=(6,), read_only=True),
+    Param("command_timeout", 0.1, "realtime: wall time without a valid command before the arm brakes "
+          "(position held).", unit="s", range=(0.0, INF), exclusive_min=True),
+    Param("command_max_age", 0.05, "realtime: a command stamped more than this (sim time) before the "
+          "current state, or after it, is refused (it answers no recent state).",
+          unit="s", range=(0.0, INF), exclusive_min=True),
+    Param("lockstep_republish_period", 0.1, "lockstep: wall time after which an unanswered state is "
+          "published again (so a late subscriber gets started).", unit="s", range=(0.0, INF),
+          exclusive_min=True),
+    Param("lockstep_watchdog_timeout", 1.0, "lockstep: wall time without an applied command after which "
+          "the sim reports WARN naming the last commander (it is gone).", unit="s", range=(0.0, INF),
+          exclusive_min=True),
+    Param("diagnostics_period", 1.0, "Wall time between /diagnostics reports.", unit="s",
+          range=(0.0, INF), exclusive_min=True),
+    Param("clock_period", 0.01, "Sim time between two /clock messages; every /joint_states carries its "
+          "exact stamp, so nodes on sim time need no more (a /clock per 1 ms step costs each of them a "
+          "dispatch per step).", unit="s", range=(0.0, INF), exclusive_min=True,
+          check=_whole_ns("clock_period")),
+    Param("log_throttle_period", 2.0, "Minimum wall time between two log lines of one kind "
+          "(rejected or refused commands, limits, faults).", unit="s", range=(0.0, INF), exclusive_min=True),
+    Param("gui", False, "Open the PyBullet GUI (needs a display).", read_only=True),
+    Param("urdf_path", None, "URDF the plant loads and /robot_description publishes; unset = "
+          "puma_description's urdf/puma560.urdf.", type="string", read_only=True, check=_path("urdf_path")),
+    Param("table_path", None, "PUMA table (puma_description.load_table); unset = the suite's "
+          "config/puma560.yaml.", type="string", read_only=True, check=_path("table_path")),
 )
 
 _LEVEL_BYTES = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
-
-
-def _positive(name, value):
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"parameter {name} must be a positive number of seconds, got {value!r}")
-    return float(value)
+#: the republish/watchdog timer never waits longer than this (s), whatever the republish period
+_POLL = 0.05
 
 
 class PumaSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        for name, default, text in PARAMETERS:
-            self.declare_parameter(name, default, ParameterDescriptor(description=text))
-        p = {name: self.get_parameter(name).value for name, _, _ in PARAMETERS}
-        if p["mode"] not in MODES:
-            raise ValueError(f"parameter mode must be one of {list(MODES)}, got {p['mode']!r}")
-        if p["profile"] not in PROFILES:
-            raise ValueError(f"parameter profile must be one of {list(PROFILES)}, got {p['profile']!r}")
-        dt = _positive("dt", p["dt"])
-        dt_to_ns(dt)
-        timeout = _positive("command_timeout", p["command_timeout"])
-        republish = _positive("lockstep_republish_period", p["lockstep_republish_period"])
-        diag_period = _positive("diagnostics_period", p["diagnostics_period"])
-        throttle = _positive("log_throttle_period", p["log_throttle_period"])
-
-        table = load_table(p["table_path"] or None)
-        config = load_sim_config(p["sim_config"] or None, p["profile"])
-        urdf = p["urdf_path"] or str(default_urdf_path())
+        self.params = p = ParameterSet(self, SCHEMA, apply=self._apply)
+        table = load_table(p.table_path)
+        config = load_sim_config(p.sim_config, p.profile)
+        urdf = p.urdf_path or str(urdf_path())
         with open(urdf) as f:
             self._urdf_text = f.read()
-        self.plant = Plant(table, urdf, config, dt=dt, gui=bool(p["gui"]))
+        self.plant = Plant(table, urdf, config, dt=p.dt, gui=p.gui)
         try:
-            self.plant.reset(list(p["initial_positions"]))
+            self.plant.reset(list(p.initial_positions))
         except ValueError as e:
             self.plant.close()
             raise ValueError(f"parameter initial_positions: {e}") from None
-        self.stepper = SimStepper(self.plant, p["mode"], command_timeout=timeout,
-                                  log=self._log, throttle_period=throttle)
-        self.mode = p["mode"]
+        self.stepper = SimStepper(self.plant, p.mode, command_timeout=p.command_timeout,
+                                  command_max_age=p.command_max_age,
+                                  watchdog_timeout=p.lockstep_watchdog_timeout,
+                                  log=self._log, throttle_period=p.log_throttle_period)
+        self.mode = p.mode
         self.joint_names = list(self.plant.joint_names)
 
         # Publishers and messages, created once.
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._js_pub = self.create_publisher(JointState, "joint_states", reliable)
-        self._clock_pub = self.create_publisher(ClockMsg, "/clock", QoSProfile(depth=1))
-        self._desc_pub = self.create_publisher(String, "robot_description", latched)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", reliable)
+        self._js_pub = self.create_publisher(JointState, names.JOINT_STATES, reliable)
+        self._clock_pub = self.create_publisher(ClockMsg, names.CLOCK, QoSProfile(depth=1))
+        self._desc_pub = self.create_publisher(String, names.ROBOT_DESCRIPTION, latched)
+        self._diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, reliable)
+        self._commander_pub = self.create_publisher(String, names.SIM_COMMANDER, latched)
         self._js = JointState()
         self._js.name = list(self.joint_names)
         self._stamp = self._js.header.stamp
         self._clock_msg = ClockMsg()
-        self._clock_period_ns = dt_to_ns(_positive("clock_period", p["clock_period"]))
+        self._clock_period_ns = dt_to_ns(p.clock_period)
         self._next_clock_ns = 0
         self._clock_stamp = self._clock_msg.clock
         self._last_publish = 0.0
         self._last_braking = self.stepper.braking
+        self._last_silent = False
+        self._published_holder: str | None = None
+        self._republish_period = p.lockstep_republish_period
 
-        self.create_subscription(JointState, "effort_command", self._on_command, reliable)
-        self.create_service(Reset, "~/reset", self._on_reset)
+        self.create_subscription(JointState, names.EFFORT_COMMAND, self._on_command, reliable)
+        self.create_service(Reset, names.SIM_RESET, self._on_reset)
+        self.create_service(Trigger, names.SIM_RELEASE, self._on_release)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.mode == "lockstep":
-            self._republish_period = republish
-            self.create_timer(min(republish, 0.05), self._on_republish_timer, clock=steady)
+            self._poll_timer = self.create_timer(min(self._republish_period, _POLL), self._on_poll_timer,
+                                                 clock=steady)
         else:
-            self.create_timer(dt, self._on_tick, clock=steady)
-        self.create_timer(diag_period, self._on_diag_timer, clock=steady)
+            self.create_timer(p.dt, self._on_tick, clock=steady)
+        self._diag_timer = self.create_timer(p.diagnostics_period, self._on_diag_timer, clock=steady)
 
         self._desc_pub.publish(String(data=self._urdf_text))
+        self._publish_commander()
         self._publish_state(time.monotonic())
         self._publish_diagnostics()
         self.get_logger().info(
-            f"{self.mode}, profile {config['profile']}, dt {dt:g} s, joints {self.joint_names}, "
-            f"URDF {urdf}; listening on {self.resolve_topic_name('effort_command')}")
+            f"{self.mode}, profile {config['profile']}, dt {p.dt:g} s, joints {self.joint_names}, "
+            f"URDF {urdf}; listening on {names.EFFORT_COMMAND} (one commander: header.frame_id)")
+
+    # ------------------------------------------------------------------ parameters
+
+    def _apply(self, changes, new) -> str | None:
+        """Run-time changes (validated by the schema): all take effect here, at once."""
+        st = self.stepper
+        if "command_timeout" in changes:
+            st.command_timeout = new["command_timeout"]
+        if "command_max_age" in changes:
+            st.command_max_age = new["command_max_age"]
+        if "lockstep_watchdog_timeout" in changes:
+            st.watchdog_timeout = new["lockstep_watchdog_timeout"]
+        if "log_throttle_period" in changes:
+            st.throttle.period = new["log_throttle_period"]
+        if "lockstep_republish_period" in changes:
+            self._republish_period = new["lockstep_republish_period"]
+            if self.mode == "lockstep":
+                self._poll_timer.timer_period_ns = dt_to_ns(min(self._republish_period, _POLL))
+        if "diagnostics_period" in changes:
+            self._diag_timer.timer_period_ns = round(new["diagnostics_period"] * 1e9)
+        if "clock_period" in changes:
+            self._clock_period_ns = dt_to_ns(new["clock_period"])
+            self._next_clock_ns = min(self._next_clock_ns, st.stamp_ns + self._clock_period_ns)
+        self.get_logger().info(f"parameters changed: {dict(changes)}")
+        return None
 
     # ------------------------------------------------------------------ output
 
@@ -223,6 +287,12 @@ class PumaSimNode(Node):
             self._next_clock_ns = self.stepper.stamp_ns + self._clock_period_ns
         self._last_publish = now
 
+    def _publish_commander(self) -> None:
+        holder = self.stepper.holder
+        if holder != self._published_holder:
+            self._commander_pub.publish(String(data=holder))
+            self._published_holder = holder
+
     def _publish_diagnostics(self) -> None:
         level, message, values = self.stepper.diagnostics(time.monotonic())
         sec, nsec = divmod(self.stepper.stamp_ns, NS)
@@ -237,13 +307,15 @@ class PumaSimNode(Node):
     def _after(self, stepped: bool, now: float) -> None:
         if stepped:
             self._publish_state(now)
+        if self.stepper.holder != self._published_holder:
+            self._publish_commander()
         if self.stepper.braking != self._last_braking:
             self._publish_diagnostics()
 
     def _fault(self, where: str, exc: BaseException) -> None:
         """An exception escaped into a callback: log it, brake (one step), keep serving."""
         if not self.context.ok():
-            return  # shutting down (SIGINT): publishers are gone, nothing to brake for
+            return  # shutting down: publishers are gone, nothing to brake for
         now = time.monotonic()
         try:
             if self.stepper.throttle(("exception", where), now) is not None:
@@ -259,7 +331,8 @@ class PumaSimNode(Node):
         try:
             now = time.monotonic()
             s = msg.header.stamp
-            self._after(self.stepper.command(msg.name, msg.effort, s.sec * NS + s.nanosec, now), now)
+            self._after(self.stepper.command(msg.name, msg.effort, s.sec * NS + s.nanosec, now,
+                                             commander=msg.header.frame_id), now)
         except Exception as e:  # noqa: BLE001
             self._fault("effort_command callback", e)
 
@@ -270,11 +343,16 @@ class PumaSimNode(Node):
         except Exception as e:  # noqa: BLE001
             self._fault("realtime tick", e)
 
-    def _on_republish_timer(self) -> None:
+    def _on_poll_timer(self) -> None:
+        """lockstep: re-publish an unanswered state; the watchdog speaks at once when it starts."""
         try:
             now = time.monotonic()
             if now - self._last_publish >= self._republish_period:
                 self._publish_state(now)
+            silent = self.stepper.watchdog(now)
+            if silent != self._last_silent:
+                self._last_silent = silent
+                self._publish_diagnostics()
         except Exception as e:  # noqa: BLE001
             self._fault("republish timer", e)
 
@@ -290,6 +368,7 @@ class PumaSimNode(Node):
             ok, message = self.stepper.reset(list(request.positions), now)
             response.success, response.message = bool(ok), message
             if ok:
+                self._publish_commander()
                 self._publish_state(now)
                 self._publish_diagnostics()
         except Exception as e:  # noqa: BLE001
@@ -297,37 +376,31 @@ class PumaSimNode(Node):
             self._fault("reset service", e)
         return response
 
+    def _on_release(self, request, response):
+        try:
+            response.success, response.message = self.stepper.release(time.monotonic())
+            self._publish_commander()
+            self._publish_diagnostics()
+        except Exception as e:  # noqa: BLE001
+            response.success, response.message = False, f"release failed: {type(e).__name__}: {e}"
+        return response
+
     def close(self) -> None:
         self.plant.close()
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = PumaSimNode()
-    except (ValueError, OSError, ParameterException) as e:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {e}")
-        rclpy.try_shutdown()
-        return 2
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:
-        while rclpy.ok():
-            try:
-                # spin_once in a loop: EventsExecutor.spin() (rclpy 7.1) does not return on SIGINT.
-                executor.spin_once(timeout_sec=0.1)
-            except (KeyboardInterrupt, ExternalShutdownException):
-                break
-            except Exception as e:  # noqa: BLE001 - from the executor itself, not our callbacks
-                if not rclpy.ok():
-                    break  # e.g. a message taken while SIGINT shuts the context down
-                node._fault("executor", e)
-    finally:
-        executor.shutdown()
-        node.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    made = []
+
+    def make():
+        made.append(PumaSimNode())
+        return made[-1]
+
+    def on_error(exc):  # raised by the executor itself, not by a callback (they guard themselves)
+        if made:
+            made[0]._fault("executor", exc)
+
+    return run(make, NODE_NAME, args, on_error=on_error)
 
 
 if __name__ == "__main__":
