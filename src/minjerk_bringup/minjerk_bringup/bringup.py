@@ -4,9 +4,18 @@ separate processes (or, with ``single_process``, three nodes on one executor).
 Stands in for ``ros2 launch``, which no registry here provides. Ctrl-C stops
 every process cleanly; if one dies, it says which and why, stops the rest and
 exits non-zero.
+
+No orphans: each node is started with a parent-death signal (Linux
+``prctl(PR_SET_PDEATHSIG, SIGTERM)`` in the child before it runs the node), so the
+kernel sends it SIGTERM when the process that started it ends, however that ends
+(SIGKILL included); the node's main (``minjerk_common.spin.run``) then stops
+cleanly. The signal follows the *thread* that forked: start the nodes from a
+thread that lives as long as the bringup (``./minjerk bringup`` and ``reproduce``
+use the main thread).
 """
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import subprocess
@@ -17,12 +26,49 @@ from dataclasses import dataclass, field
 
 from .common import config_dir, executable
 
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
 NODES = (
     # (name, package, executable, params file)
     ("puma_sim", "puma_sim", "puma_sim", "puma_sim.yaml"),
     ("ct_pid_controller", "ct_pid_controller", "ct_pid_controller", "controller.yaml"),
     ("minjerk_planner", "minjerk_planner", "minjerk_planner", "planner.yaml"),
 )
+
+
+def die_with_parent(sig: int = signal.SIGTERM):
+    """A ``preexec_fn`` for Popen: the child gets ``sig`` when its parent ends.
+
+    Everything it touches is prepared here, before the fork (a preexec_fn must not
+    allocate or take locks). If the parent died between the fork and the prctl, the
+    child sends itself the signal.
+    """
+    prctl = ctypes.CDLL(None, use_errno=True).prctl
+    prctl.argtypes = (ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong)
+    parent = os.getpid()
+    signum = int(sig)
+
+    def preexec():
+        if prctl(_PR_SET_PDEATHSIG, signum, 0, 0, 0) != 0:
+            os._exit(126)  # cannot promise to die with the parent: do not start at all
+        if os.getppid() != parent:
+            os.kill(os.getpid(), signum)
+
+    return preexec
+
+
+def defaults(cfg=None) -> dict[str, str]:
+    """The simulator's ``profile`` and ``mode`` in ``config/puma_sim.yaml`` (what runs
+    when the command line does not say)."""
+    import yaml
+
+    path = (cfg or config_dir()) / "puma_sim.yaml"
+    try:
+        p = yaml.safe_load(path.read_text())["puma_sim"]["ros__parameters"]
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        p = {}
+    # the node's own defaults when the file does not set them (puma_sim.node.SCHEMA)
+    return {"profile": str(p.get("profile", "realistic")), "mode": str(p.get("mode", "lockstep"))}
 
 
 def overrides(plant: str | None, mode: str | None) -> dict[str, list[str]]:
@@ -60,7 +106,9 @@ class Bringup:
     """Start the suite's nodes; use as a context manager or call start()/stop()."""
 
     def __init__(self, plant=None, mode=None, log_dir=None, echo=sys.stdout, extra=None):
-        self.plant, self.mode = plant, mode
+        d = defaults()
+        # the effective values (the controller's model follows the plant in force)
+        self.plant, self.mode = plant or d["profile"], mode or d["mode"]
         self.log_dir = log_dir or tempfile.mkdtemp(prefix="minjerk-bringup-")
         os.makedirs(self.log_dir, exist_ok=True)
         self.echo = echo
@@ -75,7 +123,9 @@ class Bringup:
                     *ov[name], *self.extra.get(name, [])]
             log_path = os.path.join(self.log_dir, f"{name}.log")
             log = open(log_path, "w")
-            popen = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+            # own session: a terminal's Ctrl-C reaches us only, and we stop the nodes in order
+            popen = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                                     preexec_fn=die_with_parent())
             self.children.append(Child(name, argv, popen, log_path, log))
             if self.echo:
                 print(f"  {name:<18} pid {popen.pid:<7} {' '.join(argv[1:])}", file=self.echo)
@@ -120,9 +170,10 @@ def run(args) -> int:
         from .single import run_single_process
 
         return run_single_process(args)
-    print(f"minjerk bringup: plant {args.plant}, mode {args.mode}, "
-          f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, discovery LOCALHOST")
     b = Bringup(plant=args.plant, mode=args.mode)
+    src = {k: "command line" if v else "config/puma_sim.yaml" for k, v in (("plant", args.plant), ("mode", args.mode))}
+    print(f"minjerk bringup: plant {b.plant} ({src['plant']}), mode {b.mode} ({src['mode']}), "
+          f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, discovery LOCALHOST")
     stop = {"flag": False}
 
     def _on_signal(signum, frame):

@@ -5,12 +5,30 @@ The payloads are the serialized CDR bytes from rclpy ``raw=True`` subscriptions,
 stored untouched; the schema text is the ``.msg`` definition with its
 dependencies appended after ``=====`` separators (rosbag2's ros2msg layout),
 read from the ``share/<pkg>/msg/*.msg`` files on ``AMENT_PREFIX_PATH``.
+
+Why a writer process: an MCAP file is readable by the standard reader
+(``mcap.reader.make_reader``) only once its summary and footer are written, and a
+process killed with SIGKILL writes nothing more. So ``McapRecorder`` hands every
+message, framed, through a pipe to a small writer process (``python -m
+minjerk_bringup.recording PATH``) in its own session, which owns the file. When the
+recording process ends, however it ends, the pipe's write end closes; the writer
+reads what is left in the pipe, finishes the file (chunks, summary, footer) and
+exits. Each message is written to the pipe at once (no buffer in the recording
+process), so a SIGKILL of the recording process loses at most the one message
+being written at that instant (an incomplete last frame is dropped). What this
+does not survive: a SIGKILL of the writer process itself (or a power cut): then the
+file has no footer, and only a stream reader recovers its completed chunks.
 """
 from __future__ import annotations
 
+import json
 import os
 import pathlib
 import re
+import signal
+import struct
+import subprocess
+import sys
 
 from mcap.writer import CompressionType, Writer
 
@@ -62,25 +80,54 @@ def type_name_of(msg_class) -> str:
     return f"{mod[0]}/msg/{msg_class.__name__}"
 
 
-class McapRecorder:
-    """Write raw CDR messages of several topics into one MCAP file."""
+_FRAME = struct.Struct("<BI")          # kind, payload length
+_MESSAGE = struct.Struct("<IQQ")       # channel id, log time (ns), publish time (ns)
+_CHANNEL, _DATA = 1, 2
 
-    def __init__(self, path):
+
+class McapRecorder:
+    """Write raw CDR messages of several topics into one MCAP file, through a writer
+    process that finishes the file even when this process is killed (module docstring).
+
+    ``McapRecorder(path)``; ``add_topic(topic, type_name)``; ``write(topic, data,
+    log_time_ns)``; ``close()`` (waits until the file is finished). ``count``: messages
+    handed to the writer. Create it before starting threads (it forks).
+    """
+
+    def __init__(self, path, chunk_size: int = 1 << 20):
         self.path = str(path)
-        self._f = open(self.path, "wb")
-        self._w = Writer(self._f, compression=CompressionType.ZSTD)
-        self._w.start(profile="ros2", library="minjerk")
+        read_end, self._fd = os.pipe()
+        try:
+            self._proc = subprocess.Popen(
+                [sys.executable, "-m", "minjerk_bringup.recording", self.path, str(int(chunk_size))],
+                stdin=read_end, start_new_session=True)  # own session: a Ctrl-C of ours is not its
+        except BaseException:
+            os.close(self._fd)
+            raise
+        finally:
+            os.close(read_end)
         self._channels: dict[str, int] = {}
-        self._schemas: dict[str, int] = {}
         self._seq: dict[int, int] = {}
         self.count = 0
+        self.error: str | None = None
+
+    def _send(self, kind: int, *parts: bytes) -> None:
+        if self._fd is None or self.error is not None:
+            return
+        size = sum(len(x) for x in parts)
+        view = memoryview(b"".join((_FRAME.pack(kind, size), *parts)))
+        try:
+            while view:
+                view = view[os.write(self._fd, view):]
+        except OSError as e:  # the writer is gone: say so once, keep the caller running
+            self.error = f"recording to {self.path} stopped: the writer process is gone ({e})"
+            print(f"minjerk: {self.error}", file=sys.stderr)
 
     def add_topic(self, topic: str, type_name: str) -> int:
-        if type_name not in self._schemas:
-            self._schemas[type_name] = self._w.register_schema(
-                name=type_name, encoding="ros2msg", data=message_definition(type_name).encode())
-        cid = self._w.register_channel(topic=topic, message_encoding="cdr",
-                                       schema_id=self._schemas[type_name])
+        cid = len(self._channels) + 1
+        definition = message_definition(type_name)  # here, so that a missing type fails at once
+        self._send(_CHANNEL, json.dumps({"id": cid, "topic": topic, "type": type_name,
+                                         "definition": definition}).encode())
         self._channels[topic] = cid
         self._seq[cid] = 0
         return cid
@@ -88,13 +135,89 @@ class McapRecorder:
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None):
         cid = self._channels[topic]
         self._seq[cid] += 1
-        self._w.add_message(channel_id=cid, log_time=log_time_ns, data=data,
-                            publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
-                            sequence=self._seq[cid])
+        self._send(_DATA, _MESSAGE.pack(cid, log_time_ns,
+                                        log_time_ns if publish_time_ns is None else publish_time_ns), bytes(data))
         self.count += 1
 
-    def close(self):
-        if self._f is not None:
-            self._w.finish()
-            self._f.close()
-            self._f = None
+    def close(self, timeout: float = 60.0):
+        """Close the pipe and wait until the writer has finished the file."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+            try:
+                self._proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self._proc.terminate()   # it finishes the file on SIGTERM too
+                self._proc.wait(timeout)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _read_exactly(stream, n: int) -> bytes | None:
+    buf = bytearray()
+    while len(buf) < n:
+        chunk = stream.read(n - len(buf))
+        if not chunk:
+            return None  # end of the pipe (possibly inside a frame: that frame is dropped)
+        buf += chunk
+    return bytes(buf)
+
+
+def write_from(stream, path: str, chunk_size: int = 1 << 20) -> int:
+    """The writer process's loop: frames from ``stream`` into ``path`` until the end of
+    the stream; the file is finished (summary, footer) whatever happens. Returns the
+    number of messages written."""
+    count = 0
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="minjerk")
+        schemas: dict[str, int] = {}
+        channels: dict[int, int] = {}
+        seq: dict[int, int] = {}
+        try:
+            while True:
+                head = _read_exactly(stream, _FRAME.size)
+                if head is None:
+                    break
+                kind, size = _FRAME.unpack(head)
+                body = _read_exactly(stream, size)
+                if body is None:
+                    break
+                if kind == _CHANNEL:
+                    c = json.loads(body)
+                    if c["type"] not in schemas:
+                        schemas[c["type"]] = w.register_schema(name=c["type"], encoding="ros2msg",
+                                                               data=c["definition"].encode())
+                    channels[c["id"]] = w.register_channel(topic=c["topic"], message_encoding="cdr",
+                                                           schema_id=schemas[c["type"]])
+                    seq[c["id"]] = 0
+                elif kind == _DATA:
+                    cid, log_time, publish_time = _MESSAGE.unpack_from(body)
+                    seq[cid] += 1
+                    w.add_message(channel_id=channels[cid], log_time=log_time, publish_time=publish_time,
+                                  data=body[_MESSAGE.size:], sequence=seq[cid])
+                    count += 1
+        finally:
+            w.finish()
+    return count
+
+
+def _writer_main(argv) -> int:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the recording process decides when we end
+
+    def _term(signum, frame):
+        raise SystemExit(0)   # unwinds into write_from's finally: the file is finished
+
+    signal.signal(signal.SIGTERM, _term)
+    path = argv[0]
+    chunk = int(argv[1]) if len(argv) > 1 else 1 << 20
+    write_from(sys.stdin.buffer, path, chunk)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_writer_main(sys.argv[1:]))

@@ -6,9 +6,9 @@ from __future__ import annotations
 import os
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
-from .bringup import NODES, overrides
+from .bringup import NODES, defaults, overrides
 from .common import config_dir
 
 
@@ -23,62 +23,65 @@ def ros_arguments(plant=None, mode=None) -> list[str]:
     return argv
 
 
-def make_nodes():
+def node_factories():
     from ct_pid_controller.node import CtPidControllerNode
     from minjerk_planner.node import PlannerNode
     from puma_sim.node import PumaSimNode
 
-    return [PumaSimNode(), CtPidControllerNode(), PlannerNode()]
+    return [PumaSimNode, CtPidControllerNode, PlannerNode]
 
 
-def make_executor(kind: str):
-    """``events``: rclpy's experimental EventsExecutor, measured (bench_closed_loop.py)
-    at a 24-30 us dispatch against 110-270 us for the SingleThreadedExecutor with
-    these three nodes; ``single``: the SingleThreadedExecutor."""
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    return SingleThreadedExecutor()
+def make_nodes():
+    return [make() for make in node_factories()]
 
 
 def run_single_process(args) -> int:
-    rclpy.init(args=ros_arguments(args.plant, args.mode))
+    """The three nodes on one executor (``--executor events``: rclpy's EventsExecutor,
+    measured (bench_closed_loop.py) at a 24-30 us dispatch against 110-270 us for the
+    SingleThreadedExecutor with these three nodes; ``single``: the latter). Ctrl-C and
+    SIGTERM end it between two callbacks (minjerk_common.spin), so no callback runs
+    against a dead context and nothing prints a traceback."""
+    from minjerk_common.spin import STARTUP_ERRORS, install_stop, make_executor, spin
+
+    d = defaults()
+    plant, mode = args.plant or d["profile"], args.mode or d["mode"]
+    rclpy.init(args=ros_arguments(plant, mode), signal_handler_options=SignalHandlerOptions.NO)
+    stop = install_stop()
     nodes = []
+    failures = {"n": 0}
     try:
-        nodes = make_nodes()
-    except Exception as e:  # a node that cannot start says why; nothing is left running
-        print(f"minjerk bringup: cannot start: {type(e).__name__}: {e}")
+        try:
+            for make in node_factories():
+                nodes.append(make())
+        except STARTUP_ERRORS as e:  # a node that cannot start says why; nothing is left running
+            print(f"minjerk bringup: cannot start: {e}")
+            return 1
+        executor = make_executor(args.executor)
         for n in nodes:
-            n.destroy_node()
-        rclpy.try_shutdown()
-        return 1
-    executor = make_executor(args.executor)
-    for n in nodes:
-        executor.add_node(n)
-    print(f"minjerk bringup --single-process: pid {os.getpid()}, one {type(executor).__name__}, "
-          f"nodes {', '.join(n.get_fully_qualified_name() for n in nodes)}; Ctrl-C stops")
-    rc, failures = 0, 0
-    try:
-        while rclpy.ok():
-            try:
-                # spin_once in a loop, not spin(): EventsExecutor.spin() (rclpy 7.1) ignores SIGINT.
-                executor.spin_once(timeout_sec=0.1)
-            except (KeyboardInterrupt, ExternalShutdownException):
-                break
-            except Exception as e:  # one bad callback must not stop the other nodes
-                failures += 1
-                print(f"minjerk bringup: a callback failed: {type(e).__name__}: {e}")
-                if failures >= 100:
-                    print("minjerk bringup: 100 callback failures; stopping")
-                    rc = 1
-                    break
+            executor.add_node(n)
+        print(f"minjerk bringup --single-process: pid {os.getpid()}, plant {plant}, mode {mode}, one "
+              f"{type(executor).__name__}, nodes {', '.join(n.get_fully_qualified_name() for n in nodes)}; "
+              "Ctrl-C stops")
+
+        def on_error(e):  # one bad callback must not stop the other nodes
+            failures["n"] += 1
+            print(f"minjerk bringup: a callback failed: {type(e).__name__}: {e}")
+            if failures["n"] >= 100:
+                print("minjerk bringup: 100 callback failures; stopping")
+                stop.event.set()
+
+        try:
+            spin(executor, stop, on_error)
+        finally:
+            executor.shutdown()
     finally:
-        executor.shutdown()
         for n in nodes:
             if hasattr(n, "close"):
-                n.close()
+                try:
+                    n.close()
+                except Exception:  # noqa: BLE001 - shutting down
+                    pass
             n.destroy_node()
         rclpy.try_shutdown()
     print("minjerk bringup: stopped")
-    return rc
+    return 1 if failures["n"] >= 100 else 0
