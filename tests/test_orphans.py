@@ -111,3 +111,36 @@ def test_sigkill_of_reproduce_leaves_no_node_and_a_readable_recording(ros_domain
     assert len(states[-1].position) == 6
     times = [log_time for _, log_time, _ in msgs]
     assert times[-1] - times[0] > 1e9, "messages up to the kill, not only the first ones"
+
+
+def test_the_guard_kills_a_node_that_ignores_the_parent_death_signal(tmp_path):
+    """A child that ignores SIGTERM (as a node stuck outside Python would) still ends."""
+    import sys
+    import textwrap
+
+    parent = textwrap.dedent("""
+        import subprocess, sys, time
+        from minjerk_bringup.bringup import Guard, die_with_parent
+        guard = Guard()
+        child = subprocess.Popen([sys.executable, "-c",
+                                  "import signal, time; signal.signal(signal.SIGTERM, signal.SIG_IGN); "
+                                  "print('ready', flush=True); time.sleep(600)"],
+                                 preexec_fn=die_with_parent(), start_new_session=True, stdout=sys.stdout)
+        guard.watch(child.pid)
+        print(child.pid, flush=True)
+        time.sleep(600)
+    """)
+    p = subprocess.Popen([sys.executable, "-c", parent], stdout=subprocess.PIPE, text=True)
+    pid = None
+    try:
+        lines = [p.stdout.readline().strip(), p.stdout.readline().strip()]
+        pid = int([x for x in lines if x != "ready"][0])
+        time.sleep(0.5)
+        assert alive(pid)
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(5)
+        assert not none_left_after({"child": pid}), "killed by the guard"
+    finally:
+        if pid is not None and alive(pid):
+            os.kill(pid, signal.SIGKILL)
+        p.kill()

@@ -11,7 +11,11 @@ kernel sends it SIGTERM when the process that started it ends, however that ends
 (SIGKILL included); the node's main (``minjerk_common.spin.run``) then stops
 cleanly. The signal follows the *thread* that forked: start the nodes from a
 thread that lives as long as the bringup (``./minjerk bringup`` and ``reproduce``
-use the main thread).
+use the main thread). A node that does not end on that SIGTERM (stuck in a call
+that does not return to Python) is killed by the guard: a small process in its own
+session (``python -m minjerk_bringup.bringup --guard``) that holds a pipe from the
+bringup, and when the pipe closes with nodes still running, sends them SIGTERM
+and, ``GUARD_GRACE`` s later, SIGKILL.
 """
 from __future__ import annotations
 
@@ -27,6 +31,8 @@ from dataclasses import dataclass, field
 from .common import config_dir, executable
 
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
+#: s between the guard's SIGTERM and its SIGKILL of a node that outlived the bringup
+GUARD_GRACE = 2.0
 
 NODES = (
     # (name, package, executable, params file)
@@ -55,6 +61,73 @@ def die_with_parent(sig: int = signal.SIGTERM):
             os.kill(os.getpid(), signum)
 
     return preexec
+
+
+def _start_time(pid: int) -> str | None:
+    """The kernel's start time of ``pid`` (/proc/<pid>/stat field 22): tells a reused pid apart."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError):
+        return None
+
+
+def _running(pid: int, start: str) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return False
+    return fields[0] != "Z" and fields[19] == start
+
+
+class Guard:
+    """The bringup's side of the guard process: ``watch(pid)`` for every node started."""
+
+    def __init__(self):
+        read_end, self._fd = os.pipe()
+        try:
+            self._proc = subprocess.Popen([sys.executable, "-m", "minjerk_bringup.bringup", "--guard"],
+                                          stdin=read_end, start_new_session=True)
+        finally:
+            os.close(read_end)
+
+    def watch(self, pid: int) -> None:
+        start = _start_time(pid)
+        if self._fd is not None and start is not None:
+            os.write(self._fd, f"{pid} {start}\n".encode())
+
+    def close(self) -> None:
+        """The nodes are stopped: let the guard go (it checks them once more)."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+            try:
+                self._proc.wait(GUARD_GRACE + 5.0)
+            except subprocess.TimeoutExpired:
+                pass
+
+
+def guard_main(stream=None) -> int:
+    """The guard process: read ``pid start`` lines until the bringup's pipe closes, then
+    SIGTERM what still runs, and SIGKILL what still runs ``GUARD_GRACE`` s later."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    stream = stream or sys.stdin
+    watched = [line.split() for line in stream if len(line.split()) == 2]
+    watched = [(int(pid), start) for pid, start in watched]
+    for sig, wait in ((signal.SIGTERM, GUARD_GRACE), (signal.SIGKILL, 0.0)):
+        left = [(pid, start) for pid, start in watched if _running(pid, start)]
+        if not left:
+            return 0
+        for pid, _ in left:
+            try:
+                os.kill(pid, sig)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline and any(_running(p, s) for p, s in left):
+            time.sleep(0.05)
+    return 0
 
 
 def defaults(cfg=None) -> dict[str, str]:
@@ -117,6 +190,7 @@ class Bringup:
 
     def start(self):
         cfg = config_dir()
+        self.guard = Guard()
         ov = overrides(self.plant, self.mode)
         for name, pkg, exe, params in NODES:
             argv = [executable(pkg, exe), "--ros-args", "--params-file", str(cfg / params),
@@ -127,6 +201,7 @@ class Bringup:
             popen = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
                                      preexec_fn=die_with_parent())
             self.children.append(Child(name, argv, popen, log_path, log))
+            self.guard.watch(popen.pid)
             if self.echo:
                 print(f"  {name:<18} pid {popen.pid:<7} {' '.join(argv[1:])}", file=self.echo)
                 print(f"  {'':<18} log {log_path}", file=self.echo)
@@ -151,6 +226,9 @@ class Bringup:
                 c.popen.wait()
             if c.log:
                 c.log.close()
+        guard = getattr(self, "guard", None)
+        if guard is not None:
+            guard.close()
 
     def __enter__(self):
         return self.start()
@@ -196,3 +274,9 @@ def run(args) -> int:
         b.stop()
     print("minjerk bringup: all stopped")
     return 0
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--guard"]:
+        sys.exit("usage: python -m minjerk_bringup.bringup --guard  (started by Bringup; reads pids on stdin)")
+    sys.exit(guard_main())
