@@ -40,11 +40,24 @@ def _alive(pid):
         return False
 
 
+def _logs(text):
+    """node name -> its log file, from the banner's "log <path>" lines (they follow each pid line)."""
+    logs, name = {}, None
+    for line in text.splitlines():
+        w = line.split()
+        if len(w) > 2 and w[1] == "pid":
+            name = w[0]
+        elif len(w) == 2 and w[0] == "log" and name:
+            logs[name] = w[1]
+    return logs
+
+
 def test_ctrl_c_stops_everything(ros_domain):
     p = _start("--plant", "ideal")
     out = _wait_for(p, "running")
     pids = _pids(out)
     assert set(pids) == {"puma_sim", "ct_pid_controller", "minjerk_planner"}, out
+    assert "plant ideal (command line), mode lockstep (config/puma_sim.yaml)" in out, out
     time.sleep(2)
     p.send_signal(signal.SIGINT)
     rest, _ = p.communicate(timeout=20)
@@ -52,6 +65,10 @@ def test_ctrl_c_stops_everything(ros_domain):
     assert "all stopped" in rest
     time.sleep(0.5)
     assert not any(_alive(pid) for pid in pids.values())
+    # Ctrl-C leaves no traceback and no FATAL line (the simulator's log; the controller's and
+    # the planner's are their owners' tests)
+    sim_log = open(_logs(out)["puma_sim"]).read()
+    assert "Traceback" not in sim_log and "FATAL" not in sim_log, sim_log
 
 
 def test_a_dying_node_is_named_and_stops_the_rest(ros_domain):
