@@ -457,6 +457,9 @@ class SimStepper:
             return (f"no command for {quiet:.1f} s from {self.last_commander} "
                     f"({'holds the arm' if self.holder else 'released'}): is it gone? "
                     f"sim time stands still at {self.stamp_ns / NS:.3f} s")
+        if self.foreign_ids:
+            ids = ", ".join(repr(i) if i else "(no id)" for i in sorted(self.foreign_ids))
+            return f"no command applied for {quiet:.1f} s since start-up: only refused ones, from {ids}"
         return f"no command for {quiet:.1f} s since start-up: no commander has come"
 
     def watchdog(self, now: float | None = None) -> bool:

@@ -391,6 +391,8 @@ def test_lockstep_watchdog_speaks_and_names_the_last_commander(make):
     assert st.watchdog() is True
     level, message, values = st.diagnostics()
     assert level == WARN and "no commander has come" in message, message
+    st.command(NAMES, gravity(st.state.q), st.stamp_ns)          # no id: refused
+    assert "only refused ones, from (no id)" in st.diagnostics()[1]
     for _ in range(10):
         st.command(NAMES, gravity(st.state.q), st.stamp_ns, commander=CTRL)
         wall.t += 1e-3
