@@ -565,11 +565,9 @@ class SimStepper:
         refused = c.foreign_commands + c.anonymous_commands + c.stale_commands
         w = self._window
         self._window = _Window(now, self.stamp_ns, c.rejected_commands, c.limit_hits, c.faults, refused)
-        if w is None or now <= w.wall:
-            rtf = float("nan")
-            w = _Window(now, self.stamp_ns, 0, 0, 0, 0)
-        else:
-            rtf = (self.stamp_ns - w.stamp_ns) / NS / (now - w.wall)
+        if w is None:
+            w = _Window(now, self.stamp_ns, 0, 0, 0, 0)   # the first report counts from the start
+        rtf = (self.stamp_ns - w.stamp_ns) / NS / (now - w.wall) if now > w.wall else float("nan")
         new_rej = c.rejected_commands - w.rejected
         new_lim = c.limit_hits - w.limit_hits
         new_faults = c.faults - w.faults

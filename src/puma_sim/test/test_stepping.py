@@ -409,7 +409,8 @@ def test_lockstep_watchdog_speaks_and_names_the_last_commander(make):
     assert level == WARN and CTRL in message and float(dict(values)["seconds_without_command"]) > 0.5
     # commands again: OK; foreign commands do not feed the watchdog
     st.command(NAMES, gravity(st.state.q), st.stamp_ns, commander=CTRL)
-    assert st.diagnostics()[0] == OK
+    level, message, _ = st.diagnostics()
+    assert level == OK, message
     wall.t += 0.6
     st.command(NAMES, gravity(st.state.q), st.stamp_ns, commander=INTRUDER)
     assert st.watchdog()
