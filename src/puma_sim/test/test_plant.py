@@ -6,10 +6,11 @@ import pinocchio as pin
 import pytest
 
 from puma_description import load_table
-from puma_sim.plant import Plant, PlantState, default_urdf_path, load_sim_config, urdf_with_payload
+from puma_description import urdf_path
+from puma_sim.plant import Plant, PlantState, load_sim_config, urdf_with_payload
 
 TABLE = load_table()
-URDF = default_urdf_path()
+URDF = urdf_path()
 DT = 1e-3
 Q0 = np.array([0.3, 0.6, -0.9, 0.4, 0.5, -0.2])
 

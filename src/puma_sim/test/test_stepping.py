@@ -7,12 +7,13 @@ import pinocchio as pin
 import pytest
 
 from puma_description import load_table
-from puma_sim.plant import Plant, default_urdf_path, load_sim_config
+from puma_description import urdf_path
+from puma_sim.plant import Plant, load_sim_config
 from puma_sim.stepping import (ERROR, OK, WARN, CommandError, CommandValidator, SimStepper, Throttle,
                                dt_to_ns, ns_to_stamp, stamp_to_ns)
 
 TABLE = load_table()
-URDF = default_urdf_path()
+URDF = urdf_path()
 NAMES = list(TABLE.joint_names)
 Q0 = np.array([0.1, 0.6, -0.9, 0.2, 0.5, -0.3])
 MS = 1_000_000  # dt = 1 ms in ns
