@@ -161,10 +161,13 @@ def test_set_parameters_take_effect_or_are_refused_with_the_reason(launch, rclpy
     for name, value, words in [("command_timeout", -1.0, "command_timeout"),
                                ("lockstep_watchdog_timeout", float("nan"), "out of range"),
                                ("clock_period", 1.5e-10, "whole number of nanoseconds"),
-                               ("diagnostics_period", "often", "type")]:
+                               ("diagnostics_period", "often", "type"),
+                               ("diagnostics_period", 1e300, "out of range")]:
         r = set_(name, value)
         assert not r.successful and words in r.reason, (name, r.reason)
     assert get("command_timeout").double_value == 0.1
+    r = set_("lockstep_republish_period", 1.0 / 30.0)   # any period, not only whole nanoseconds
+    assert r.successful, r.reason
     assert get("lockstep_watchdog_timeout").double_value == 0.3
     # read-only: refused, says so
     for name, value in [("dt", 0.002), ("profile", "realistic"), ("mode", "realtime")]:

@@ -110,6 +110,7 @@ from .stepping import ERROR, MODES, NS, OK, WARN, SimStepper, dt_to_ns
 
 NODE_NAME = names.SIM_NODE
 INF = math.inf
+HOUR = 3600.0   # bound of the timer periods (a wall-clock timer of 1e300 s is no timer)
 
 
 def _whole_ns(name):
@@ -146,13 +147,13 @@ SCHEMA = (
           "current state, or after it, is refused (it answers no recent state).",
           unit="s", range=(0.0, INF), exclusive_min=True),
     Param("lockstep_republish_period", 0.1, "lockstep: wall time after which an unanswered state is "
-          "published again (so a late subscriber gets started).", unit="s", range=(0.0, INF),
+          "published again (so a late subscriber gets started).", unit="s", range=(0.0, HOUR),
           exclusive_min=True),
     Param("lockstep_watchdog_timeout", 1.0, "lockstep: wall time without an applied command after which "
           "the sim reports WARN naming the last commander (it is gone).", unit="s", range=(0.0, INF),
           exclusive_min=True),
     Param("diagnostics_period", 1.0, "Wall time between /diagnostics reports.", unit="s",
-          range=(0.0, INF), exclusive_min=True),
+          range=(0.0, HOUR), exclusive_min=True),
     Param("clock_period", 0.01, "Sim time between two /clock messages; every /joint_states carries its "
           "exact stamp, so nodes on sim time need no more (a /clock per 1 ms step costs each of them a "
           "dispatch per step).", unit="s", range=(0.0, INF), exclusive_min=True,
@@ -250,7 +251,7 @@ class PumaSimNode(Node):
         if "lockstep_republish_period" in changes:
             self._republish_period = new["lockstep_republish_period"]
             if self.mode == "lockstep":
-                self._poll_timer.timer_period_ns = dt_to_ns(min(self._republish_period, _POLL))
+                self._poll_timer.timer_period_ns = round(min(self._republish_period, _POLL) * 1e9)
         if "diagnostics_period" in changes:
             self._diag_timer.timer_period_ns = round(new["diagnostics_period"] * 1e9)
         if "clock_period" in changes:
