@@ -12,46 +12,24 @@ The controller's model may differ from the plant, as it does on a real arm:
   ``model.armature``, which Pinocchio adds in ``crba``, ``rnea`` and ``aba``;
   off means a model without rotor inertia.
 * friction (joint side ``table.viscous``, ``table.coulomb_pos/neg``) is not part
-  of the rigid-body model; :func:`friction_torque` evaluates it and the law adds
+  of the rigid-body model; :func:`puma_description.friction_torque` evaluates it and the law adds
   it (at the desired velocity) when friction compensation is on.
 
 Functions are free functions over model and data, as in Pinocchio.
 """
 from __future__ import annotations
 
-import os
 import pathlib
 
 import numpy as np
 import pinocchio as pin
 
-URDF_FILE = "puma560.urdf"
+from puma_description import friction_torque, urdf_path  # noqa: F401 - re-exported
 
 
 def default_urdf_path() -> pathlib.Path:
-    """``puma560.urdf`` of puma_description: ``MINJERK_URDF`` wins, then the installed
-    share directory, then the source tree (``src/puma_description/urdf``)."""
-    env = os.environ.get("MINJERK_URDF")
-    if env:
-        return pathlib.Path(env)
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        share = pathlib.Path(get_package_share_directory("puma_description")) / "urdf" / URDF_FILE
-        if share.exists():
-            return share
-    except Exception:  # not installed, or no ament index on this path
-        pass
-    here = pathlib.Path(__file__).resolve()
-    for parent in here.parents:
-        cand = parent / "src" / "puma_description" / "urdf" / URDF_FILE
-        if cand.exists():
-            return cand
-        cand = parent / "puma_description" / "urdf" / URDF_FILE
-        if cand.exists():
-            return cand
-    raise FileNotFoundError(
-        f"cannot find {URDF_FILE} (puma_description/urdf); generate it or set MINJERK_URDF")
+    """The suite's URDF (``puma_description.urdf_path``: one lookup rule for every node)."""
+    return urdf_path()
 
 
 def _rot_x(angle: float) -> np.ndarray:
@@ -137,23 +115,6 @@ def build_model(urdf_path=None, table=None, payload_mass: float = 0.0,
             float(payload_mass), com_joint, np.zeros((3, 3)))
     model.armature = np.asarray(table.armature, dtype=float).copy() if armature else np.zeros(n)
     return model, model.createData()
-
-
-def friction_torque(qd, viscous, coulomb_pos, coulomb_neg, velocity_epsilon: float = 0.0):
-    """Joint-side friction torque opposing motion: ``viscous qd + coulomb(qd)``.
-
-    The Coulomb part is ``coulomb_pos`` for qd > 0 and ``-coulomb_neg`` for qd < 0
-    (both magnitudes); with ``velocity_epsilon > 0`` the sign is smoothed as
-    ``tanh(qd / velocity_epsilon)`` (a compensator that does not chatter at rest).
-    Broadcasts over leading axes of ``qd``.
-    """
-    qd = np.asarray(qd, dtype=float)
-    if velocity_epsilon > 0.0:
-        s = np.tanh(qd / velocity_epsilon)
-    else:
-        s = np.sign(qd)
-    coulomb = np.where(s >= 0.0, coulomb_pos, coulomb_neg) * s
-    return viscous * qd + coulomb
 
 
 def inverse_dynamics(model, data, q, qd, qdd) -> np.ndarray:

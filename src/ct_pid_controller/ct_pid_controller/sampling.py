@@ -147,78 +147,24 @@ class Trajectory:
         out = basis @ self._coef[k]
         return DesiredState(out[0], out[1], out[2])
 
+    def derivatives_at(self, segment, tau):
+        """Position, velocity, acceleration and jerk (each (m, n)) at local times ``tau``
+        (m,) within segments ``segment`` (m,) (indices into the knots), vectorised."""
+        c = self._coef[segment]  # (m, 6, n)
+        x = np.asarray(tau, dtype=float)[:, None]
+        q = c[:, 5]
+        for j in (4, 3, 2, 1, 0):
+            q = q * x + c[:, j]
+        qd = c[:, 5] * 5.0
+        for j in (4, 3, 2, 1):
+            qd = qd * x + c[:, j] * j
+        qdd = c[:, 5] * 20.0
+        for j, f in ((4, 12.0), (3, 6.0), (2, 2.0)):
+            qdd = qdd * x + c[:, j] * f
+        qddd = (c[:, 5] * 60.0 * x + c[:, 4] * 24.0) * x + c[:, 3] * 6.0
+        return q, qd, qdd, qddd
+
     def final_state(self) -> DesiredState:
         """The state held after the end: last position, zero velocity and acceleration."""
         return DesiredState(self.positions[-1].copy(), self._zero.copy(), self._zero.copy())
 
-
-def validate_trajectory(names, expected_names, times, pos, vel, acc, q_now,
-                        start_tolerance: float, q_min=None, q_max=None) -> Trajectory:
-    """Check a trajectory and return it as a :class:`Trajectory` in ``expected_names`` order.
-
-    ``names`` is the trajectory's joint order (as in the message), ``pos/vel/acc`` are
-    ``(K, len(names))`` in that order, ``q_now`` ``(n,)`` in ``expected_names`` order is the
-    state the trajectory must start from: its first position must be within
-    ``start_tolerance`` (rad, every joint) of it. Optional ``q_min``/``q_max``: every
-    position must lie within these joint limits. Raises ``ValueError`` saying what is wrong.
-    """
-    names = [str(x) for x in names]
-    expected = [str(x) for x in expected_names]
-    if len(set(names)) != len(names):
-        dup = sorted({x for x in names if names.count(x) > 1})
-        raise ValueError(f"duplicate joint names in the trajectory: {dup}")
-    unknown = [x for x in names if x not in expected]
-    if unknown:
-        raise ValueError(f"unknown joint names {unknown}; this controller drives {expected}")
-    missing = [x for x in expected if x not in names]
-    if missing:
-        raise ValueError(f"the trajectory lacks joints {missing}; it must name all of {expected}")
-    times = np.asarray(times, dtype=float).reshape(-1)
-    K = len(times)
-    if K == 0:
-        raise ValueError("the trajectory has no points")
-    arrays = {}
-    for label, arr in (("positions", pos), ("velocities", vel), ("accelerations", acc)):
-        if arr is None:
-            raise ValueError(f"the trajectory has no {label}; positions, velocities and "
-                             "accelerations are all required")
-        a = np.asarray(arr, dtype=float)
-        if a.size == 0:
-            raise ValueError(f"the trajectory has no {label}; positions, velocities and "
-                             "accelerations are all required")
-        if a.shape != (K, len(names)):
-            raise ValueError(f"{label} must have one value per joint for every point, shape "
-                             f"({K}, {len(names)}), got {a.shape}")
-        arrays[label] = a
-    if not np.all(np.isfinite(times)):
-        raise ValueError(f"trajectory times must be finite (point {int(np.argmin(np.isfinite(times)))})")
-    if times[0] < 0.0:
-        raise ValueError(f"trajectory times must be >= 0 (time_from_start), first is {times[0]}")
-    if K > 1 and np.any(np.diff(times) <= 0.0):
-        k = int(np.argmax(np.diff(times) <= 0.0))
-        raise ValueError(f"trajectory times must be strictly increasing: point {k + 1} at "
-                         f"{times[k + 1]} s does not follow point {k} at {times[k]} s")
-    for label, a in arrays.items():
-        bad = ~np.isfinite(a)
-        if np.any(bad):
-            k, j = np.argwhere(bad)[0]
-            raise ValueError(f"non-finite {label} at point {k}, joint {names[j]}: {a[k, j]}")
-    order = np.array([names.index(x) for x in expected])
-    p, v, ac = (arrays[x][:, order] for x in ("positions", "velocities", "accelerations"))
-    if q_min is not None and q_max is not None:
-        lo = p < np.asarray(q_min)[None, :]
-        hi = p > np.asarray(q_max)[None, :]
-        if np.any(lo | hi):
-            k, j = np.argwhere(lo | hi)[0]
-            raise ValueError(f"position {p[k, j]:.6g} rad of {expected[j]} at point {k} is outside "
-                             f"the joint limits [{q_min[j]:.6g}, {q_max[j]:.6g}]")
-    q_now = np.asarray(q_now, dtype=float).reshape(-1)
-    if q_now.shape != (len(expected),) or not np.all(np.isfinite(q_now)):
-        raise ValueError(f"the current state must be {len(expected)} finite positions, got {q_now}")
-    dev = np.abs(p[0] - q_now)
-    if np.any(dev > start_tolerance):
-        j = int(np.argmax(dev))
-        raise ValueError(f"the trajectory starts {dev[j]:.6g} rad away from the current state at "
-                         f"{expected[j]} (start {p[0, j]:.6g}, current {q_now[j]:.6g}); the start "
-                         f"tolerance is {start_tolerance:.6g} rad")
-    return Trajectory(times, p, v, ac, expected)

@@ -94,6 +94,6 @@ def test_friction_torque_signs_and_smoothing(table):
     np.testing.assert_allclose(f[[0, 5]], table.viscous[[0, 5]] * v[[0, 5]] + table.coulomb_pos[[0, 5]])
     assert f[1] == pytest.approx(-table.viscous[1] - table.coulomb_neg[1])
     assert f[2] == 0.0
-    smooth = friction_torque(v, table.viscous, table.coulomb_pos, table.coulomb_neg, velocity_epsilon=0.01)
+    smooth = friction_torque(v, table.viscous, table.coulomb_pos, table.coulomb_neg, 0.01)
     assert abs(smooth[3]) < 1e-3 * table.coulomb_pos[3]  # no chatter near rest
     assert smooth[0] == pytest.approx(f[0], rel=1e-12)   # unchanged away from rest

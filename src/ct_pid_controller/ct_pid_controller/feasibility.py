@@ -1,0 +1,238 @@
+"""Goal checks: a trajectory the arm cannot follow is refused before it runs.
+
+:func:`check_trajectory` turns the arrays of a goal into a :class:`~.sampling.Trajectory`
+(in the controller's joint order) or raises :class:`GoalRefused` with an error code
+and the first problem found. What is checked, in order:
+
+1. joint names (every controlled joint exactly once; others refused): INVALID_JOINTS;
+2. shape and values: at least one point, at most :data:`MAX_POINTS` (the cost of the
+   check and of the trajectory's memory is bounded by it), finite strictly increasing
+   times from >= 0, finite values; empty velocities / accelerations mean zero at every
+   knot (each segment then is a rest-to-rest quintic);
+3. limits on the interpolated curve the controller will follow (its own quintic
+   Hermite), not only at the knots: every segment is resampled at spacing
+   <= :data:`CHECK_STEP` and at least :data:`MIN_SUBSAMPLES` points inside; joint
+   position, velocity, acceleration (and jerk when the table has ``j_max``) against
+   the PUMA table, vectorised over chunks of samples;
+4. torque (when a dynamics function is given): the feedforward torque of the
+   controller's model (rnea plus friction) over the knots and the resampled points,
+   thinned evenly to at most :data:`MAX_TORQUE_POINTS` rnea calls.
+
+The first violation in time is reported with joint, time, value and limit.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from .sampling import Trajectory
+
+MAX_POINTS = 200_000
+CHECK_STEP = 1e-3
+MIN_SUBSAMPLES = 4
+MAX_CHECK_SAMPLES = 4_000_000
+MAX_TORQUE_POINTS = 400_000
+CHUNK = 50_000
+
+# Result codes (mirror minjerk_interfaces/action/ExecuteTrajectory; a test checks they agree).
+SUCCESSFUL = 0
+INVALID_GOAL = -1
+INVALID_JOINTS = -2
+OLD_HEADER_TIMESTAMP = -3
+PATH_TOLERANCE_VIOLATED = -4
+GOAL_TOLERANCE_VIOLATED = -5
+PREEMPTED = -10
+CANCELED = -11
+ABORTED_STATE_TIMEOUT = -12
+ABORTED_STATE_JUMP = -13
+ABORTED_BAD_STATE = -14
+ABORTED_LOST_ARM = -15
+
+
+class GoalRefused(ValueError):
+    """A goal the controller does not run: ``code`` (result code) and the reason."""
+
+    def __init__(self, code: int, reason: str):
+        super().__init__(reason)
+        self.code = int(code)
+        self.reason = reason
+
+
+class Limits(NamedTuple):
+    """Joint limits in the controller's joint order; ``j_max`` None = no jerk check."""
+
+    q_min: np.ndarray
+    q_max: np.ndarray
+    v_max: np.ndarray
+    a_max: np.ndarray
+    tau_max: np.ndarray
+    j_max: np.ndarray | None = None
+
+    @classmethod
+    def from_table(cls, table) -> "Limits":
+        j = getattr(table, "j_max", None)
+        return cls(*(np.asarray(x, dtype=float) for x in (table.q_min, table.q_max, table.v_max,
+                                                          table.a_max, table.tau_max)),
+                   None if j is None else np.asarray(j, dtype=float))
+
+
+def _checks(limits: Limits):
+    """(what, derivative order, unit, lower, upper): one line per limit checked."""
+    rows = [("position", 0, "rad", limits.q_min, limits.q_max),
+            ("velocity", 1, "rad/s", -limits.v_max, limits.v_max),
+            ("acceleration", 2, "rad/s^2", -limits.a_max, limits.a_max)]
+    if limits.j_max is not None:
+        rows.append(("jerk", 3, "rad/s^3", -limits.j_max, limits.j_max))
+    return rows
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def _arrays(names, joint_names, times, pos, vel, acc):
+    from minjerk_common.joints import JointMismatch, order
+
+    names = [str(x) for x in names]
+    unknown = [x for x in names if x not in joint_names]
+    if unknown:
+        raise GoalRefused(INVALID_JOINTS, f"unknown joint names {unknown}; this controller drives "
+                                          f"{list(joint_names)}")
+    try:
+        idx = order(names, joint_names)
+    except JointMismatch as e:
+        raise GoalRefused(INVALID_JOINTS, f"{e}; a goal must name every joint of "
+                                          f"{list(joint_names)} once") from None
+    times = np.asarray(times, dtype=float).reshape(-1)
+    K = len(times)
+    if K == 0:
+        raise GoalRefused(INVALID_GOAL, "the trajectory has no points")
+    if K > MAX_POINTS:
+        raise GoalRefused(INVALID_GOAL, f"the trajectory has {K} points; the controller accepts at "
+                                        f"most {MAX_POINTS} (split it or sample it more coarsely)")
+    out = []
+    for label, arr in (("positions", pos), ("velocities", vel), ("accelerations", acc)):
+        a = np.asarray(arr if arr is not None else [], dtype=float)
+        if a.size == 0 and label != "positions":
+            a = np.zeros((K, len(names)))
+        if a.shape != (K, len(names)):
+            raise GoalRefused(INVALID_GOAL, f"{label} must have one value per joint name at every "
+                                            f"point (shape ({K}, {len(names)})), got {a.shape}"
+                                            + ("" if label == "positions" else
+                                               "; leave them all empty for zero at every point"))
+        out.append(a)
+    if not np.all(np.isfinite(times)):
+        k = int(np.argmin(np.isfinite(times)))
+        raise GoalRefused(INVALID_GOAL, f"time_from_start of point {k} is not finite")
+    if times[0] < 0.0:
+        raise GoalRefused(INVALID_GOAL, f"time_from_start must be >= 0, point 0 has {times[0]} s")
+    if K > 1 and np.any(np.diff(times) <= 0.0):
+        k = int(np.argmax(np.diff(times) <= 0.0))
+        raise GoalRefused(INVALID_GOAL, f"time_from_start must increase strictly: point {k + 1} at "
+                                        f"{times[k + 1]} s does not follow point {k} at {times[k]} s")
+    for label, a in zip(("positions", "velocities", "accelerations"), out):
+        bad = ~np.isfinite(a)
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise GoalRefused(INVALID_GOAL, f"non-finite {label[:-1]} at point {k}, joint {names[j]}: {a[k, j]}")
+    if idx is not None:
+        out = [a[:, idx] for a in out]
+    return times, out
+
+
+def check_samples(times, derivatives, limits: Limits, joint_names, t_offset=0.0):
+    """Raise GoalRefused for the first sample (in time) outside a limit.
+
+    ``derivatives[order]`` are arrays (m, n) at ``times`` (m,)."""
+    first = None
+    for what, k, unit, lo, hi in _checks(limits):
+        x = derivatives[k]
+        bad = (x < lo) | (x > hi)
+        if bad.any():
+            i = int(np.argmax(bad.any(axis=1)))
+            if first is None or i < first[0]:
+                j = int(np.argmax(bad[i]))
+                first = (i, j, what, unit, x[i, j], lo[j], hi[j])
+    if first is not None:
+        i, j, what, unit, v, lo, hi = first
+        bound = hi if v > hi else lo
+        raise GoalRefused(INVALID_GOAL, f"{what} of {joint_names[j]} is {_fmt(v)} {unit} at t = "
+                                        f"{_fmt(times[i] + t_offset)} s, beyond its limit {_fmt(bound)} {unit} "
+                                        f"(the arm's range is [{_fmt(lo)}, {_fmt(hi)}])")
+
+
+def resample_times(times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Segment index and local time of the check samples: each segment at spacing <=
+    CHECK_STEP and >= MIN_SUBSAMPLES inside, the whole bounded by MAX_CHECK_SAMPLES."""
+    h = np.diff(times)
+    m = np.maximum(np.ceil(h / CHECK_STEP), MIN_SUBSAMPLES + 1).astype(np.int64)
+    total = int(m.sum())
+    if total > MAX_CHECK_SAMPLES:  # long coarse trajectories: coarser, but never fewer inside
+        scale = MAX_CHECK_SAMPLES / total
+        m = np.maximum(np.floor(m * scale), MIN_SUBSAMPLES + 1).astype(np.int64)
+        total = int(m.sum())
+    seg = np.repeat(np.arange(len(h)), m)
+    start = np.cumsum(m) - m
+    frac = (np.arange(total) - start[seg]) / m[seg]
+    return seg, frac * h[seg]
+
+
+def check_trajectory(names, joint_names, times, pos, vel=None, acc=None, limits: Limits | None = None,
+                     dynamics: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None
+                     ) -> Trajectory:
+    """The goal's trajectory in ``joint_names`` order, or GoalRefused (module docstring).
+
+    ``dynamics(q, qd, qdd)`` with arrays (m, n) returns the feedforward torques (m, n)."""
+    joint_names = [str(x) for x in joint_names]
+    times, (p, v, a) = _arrays(names, joint_names, times, pos, vel, acc)
+    traj = Trajectory(times, p, v, a, joint_names)
+    if limits is None:
+        return traj
+    check_samples(times, (p, v, a, None), limits._replace(j_max=None), joint_names)  # the knots first
+    torque_q = []
+    if len(times) > 1:
+        seg, tau = resample_times(times)
+        n_torque = min(len(seg), MAX_TORQUE_POINTS)
+        keep_every = max(1, math.ceil(len(seg) / max(n_torque, 1)))
+        for s in range(0, len(seg), CHUNK):
+            k, x = seg[s:s + CHUNK], tau[s:s + CHUNK]
+            d = traj.derivatives_at(k, x)
+            check_samples(times[k] + x, d, limits, joint_names)
+            if dynamics is not None:
+                sel = slice((-s) % keep_every, None, keep_every)
+                torque_q.append((times[k][sel] + x[sel], d[0][sel], d[1][sel], d[2][sel]))
+    if dynamics is not None:
+        tq = [(times, p, v, a)] + torque_q
+        t_all = np.concatenate([x[0] for x in tq])
+        order_t = np.argsort(t_all, kind="stable")
+        Q, QD, QDD = (np.concatenate([x[i] for x in tq])[order_t] for i in (1, 2, 3))
+        tau_ff = dynamics(Q, QD, QDD)
+        over = np.abs(tau_ff) > limits.tau_max
+        if over.any():
+            i = int(np.argmax(over.any(axis=1)))
+            j = int(np.argmax(over[i]))
+            raise GoalRefused(INVALID_GOAL, f"torque of {joint_names[j]} is {_fmt(tau_ff[i, j])} N m at "
+                                            f"t = {_fmt(t_all[order_t][i])} s (the controller's model), "
+                                            f"beyond its limit {_fmt(limits.tau_max[j])} N m")
+    return traj
+
+
+def model_dynamics(model, data, friction=None):
+    """``dynamics(q, qd, qdd)`` for :func:`check_trajectory`: Pinocchio rnea per point (no
+    batched rnea in Pinocchio's Python API) plus the friction feedforward, vectorised."""
+    import pinocchio as pin
+
+    from puma_description import friction_torque
+
+    def dynamics(Q, QD, QDD):
+        out = np.empty_like(Q)
+        for i in range(len(Q)):
+            out[i] = pin.rnea(model, data, Q[i], QD[i], QDD[i])
+        if friction is not None:
+            out += friction_torque(QD, friction.viscous, friction.coulomb_pos, friction.coulomb_neg,
+                                   friction.velocity_epsilon)
+        return out
+
+    return dynamics

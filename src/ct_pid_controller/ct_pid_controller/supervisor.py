@@ -1,0 +1,475 @@
+"""The controller's state machine, ROS-free: goals, ticks, cancel, watchdog, commander.
+
+The node converts messages and calls a :class:`Supervisor`; everything that decides
+what the arm does lives here and is tested without processes (test/test_supervisor.py).
+Times are integer nanoseconds of sim time (the states' stamps).
+
+Calls and what they return:
+
+* ``offer(goal)`` (a trajectory already checked by :func:`.feasibility.check_trajectory`)
+  -> events: a :class:`Finished` refusal (no feedback before it), or one :class:`Feedback`
+  (trajectory_time <= 0: accepted, waiting for its start) plus, with policy ``replace``,
+  the :class:`Finished` of a goal that was only waiting;
+* ``tick(t_ns, q, qd)`` -> :class:`Tick`: the command (None = send nothing), the tracking
+  data and the events of this tick;
+* ``bad_state(t_ns, reason)`` -> :class:`Tick` repeating the last good command;
+* ``cancel(goal_id)``, ``state_timeout(reason)``, ``commander(holder)`` -> events.
+
+States: *holding* (before any goal, and after each one: the law with (q_hold, 0, 0));
+a goal *waits* until its start stamp (0 = the next tick) while the arm does what it did;
+it *runs*; it ends
+
+* SUCCESSFUL once past its end every joint is within the goal tolerance, or
+  GOAL_TOLERANCE_VIOLATED when that has not happened goal_time_tolerance after the end
+  (then the arm holds the last point);
+* PATH_TOLERANCE_VIOLATED when |e| or |e'| leaves the path tolerance while it runs; the
+  arm then stops smoothly (:mod:`.stopping`) and holds;
+* PREEMPTED when a newer goal starts (policy ``replace``; it must start within
+  start_tolerance of the desired state at its start); with policy ``reject`` a goal
+  offered while one waits or runs is refused at once;
+* CANCELED after a cancel: the arm stops smoothly from its current desired state
+  (continuous desired acceleration, within the v/a limits); the result comes when it is
+  at rest (a waiting goal ends at once);
+* ABORTED_STATE_TIMEOUT (no states: nothing is commanded until states come back, then
+  the arm holds where it is), ABORTED_STATE_JUMP (a stamp going back or a position
+  jump, e.g. a sim reset: hold the new position), ABORTED_BAD_STATE (a non-finite or
+  incomplete state: the last good command is repeated, then hold), ABORTED_LOST_ARM
+  (the sim's commander became someone else: nothing is commanded until the arm is free,
+  then hold where it is).
+
+A state with the stamp of the last answered one (the lockstep sim re-publishes until
+answered) gets the same command again.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import feasibility as codes
+from .feasibility import GoalRefused
+from .law import Controller, NonFiniteStateError, TrackingStats
+from .sampling import DesiredState, Trajectory
+from .stopping import Stop, plan_stop
+
+NS = 1_000_000_000
+POLICIES = ("replace", "reject")
+
+OUTCOMES = {codes.SUCCESSFUL: "succeeded", codes.PREEMPTED: "preempted", codes.CANCELED: "canceled",
+            codes.INVALID_GOAL: "rejected", codes.INVALID_JOINTS: "rejected",
+            codes.OLD_HEADER_TIMESTAMP: "rejected"}
+
+
+def outcome_of(code: int) -> str:
+    return OUTCOMES.get(code, "aborted")
+
+
+@dataclass
+class Tolerances:
+    """Per joint (n,) tolerances; ``inf`` = no check. goal_time in s."""
+
+    path_position: np.ndarray
+    path_velocity: np.ndarray
+    goal_position: np.ndarray
+    goal_velocity: np.ndarray
+    goal_time: float
+
+
+def resolve_tolerances(defaults: Tolerances, joint_names: Sequence[str], path=(), goal=(),
+                       goal_time: float = 0.0) -> Tolerances:
+    """A goal's tolerances: ``path``/``goal`` are (name, position, velocity) rows as in
+    JointTolerance (0 = the default of this joint, < 0 = no check); goal_time 0 = default."""
+    names = list(joint_names)
+    out = {}
+    for label, rows in (("path", path), ("goal", goal)):
+        pos = getattr(defaults, f"{label}_position").copy()
+        vel = getattr(defaults, f"{label}_velocity").copy()
+        for name, p, v in rows:
+            if name not in names:
+                raise GoalRefused(codes.INVALID_JOINTS, f"{label}_tolerance names an unknown joint {name!r}; "
+                                                        f"the joints are {names}")
+            j = names.index(name)
+            for arr, x in ((pos, p), (vel, v)):
+                if not np.isfinite(x):
+                    raise GoalRefused(codes.INVALID_GOAL, f"{label}_tolerance of {name} is not finite: {x}")
+                if x < 0:
+                    arr[j] = np.inf
+                elif x > 0:
+                    arr[j] = x
+        out[f"{label}_position"], out[f"{label}_velocity"] = pos, vel
+    if not np.isfinite(goal_time) or goal_time < 0:
+        raise GoalRefused(codes.INVALID_GOAL, f"goal_time_tolerance must be >= 0 s, got {goal_time}")
+    return Tolerances(**out, goal_time=float(goal_time) if goal_time > 0 else defaults.goal_time)
+
+
+@dataclass
+class Goal:
+    """A checked trajectory to run. ``start_ns`` 0 = at the first tick after the offer."""
+
+    goal_id: str
+    trajectory: Trajectory
+    kind: str = ""
+    start_ns: int = 0
+    tolerances: Tolerances | None = None  # None = the supervisor's defaults
+    t0_ns: int | None = None  # its t = 0 (sim time), once it runs
+    stop: Stop | None = None  # set by a cancel
+    stop_t0_ns: int = 0
+    stats: TrackingStats | None = None
+
+
+@dataclass
+class Feedback:
+    goal_id: str
+    t_ns: int
+    trajectory_time: float
+    desired: DesiredState
+    q: np.ndarray
+    qd: np.ndarray
+
+    @property
+    def error(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.desired.q - self.q, self.desired.qd - self.qd
+
+
+@dataclass
+class Finished:
+    goal_id: str
+    kind: str
+    code: int
+    reason: str
+    t_ns: int
+    duration: float
+    samples: int = 0
+    max_abs_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    rms_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    peak_effort: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    saturation_count: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    @property
+    def outcome(self) -> str:
+        return outcome_of(self.code)
+
+
+@dataclass
+class Tick:
+    """One tick's answer. ``command`` None: send nothing for this state."""
+
+    t_ns: int
+    command: np.ndarray | None
+    saturated: np.ndarray | None = None
+    e: np.ndarray | None = None
+    ed: np.ndarray | None = None
+    desired: DesiredState | None = None
+    trajectory_time: float = -1.0
+    q: np.ndarray | None = None
+    qd: np.ndarray | None = None
+    events: list = field(default_factory=list)
+    repeat: bool = False
+
+
+@dataclass
+class SupervisorConfig:
+    tolerances: Tolerances
+    v_max: np.ndarray
+    a_max: np.ndarray
+    j_max: np.ndarray | None = None
+    policy: str = "replace"
+    start_tolerance: float = 0.01
+    jump_threshold: float = 0.05
+    feedback_period: float = 0.05  # s of sim time
+
+
+class Supervisor:
+    """See the module docstring. ``log(level, text)`` gets one line per transition
+    (levels "info", "warn", "error")."""
+
+    def __init__(self, controller: Controller, config: SupervisorConfig,
+                 log: Callable[[str, str], None] | None = None):
+        if config.policy not in POLICIES:
+            raise ValueError(f"policy must be one of {POLICIES}, got {config.policy!r}")
+        self.controller = controller
+        self.config = config
+        self.n = controller.n
+        self.log = log or (lambda level, text: None)
+        self.active: Goal | None = None
+        self.pending: Goal | None = None
+        self.stop: Stop | None = None  # a goal-less stop (after a path violation)
+        self.stop_t0_ns = 0
+        self.last_t_ns: int | None = None  # stamp of the last good tick
+        self.last_q: np.ndarray | None = None
+        self.last_qd: np.ndarray | None = None
+        self.last_tick: Tick | None = None
+        self.stale = False
+        self.lost_to = ""  # the commander that holds the arm when it is not us
+        self.fault = ""
+        self._reset_next = True
+        self._last_feedback_ns = None
+        self.counts = {"accepted": 0, "refused": 0, "succeeded": 0, "preempted": 0, "canceled": 0,
+                       "aborted": 0, "ticks": 0, "bad_states": 0}
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def mode(self) -> str:
+        if self.lost_to:
+            return "lost"
+        if self.stale:
+            return "stale"
+        if self.last_t_ns is None:
+            return "waiting for states"
+        if self.active is not None:
+            return "stopping" if self.active.stop is not None else "tracking"
+        if self.stop is not None:
+            return "stopping"
+        return "holding"
+
+    def desired_at(self, t_ns: int) -> DesiredState:
+        """What the arm is meant to do at sim time ``t_ns`` (s), from what runs now."""
+        g = self.active
+        if g is not None and g.stop is not None:
+            return g.stop.sample((t_ns - g.stop_t0_ns) / NS)
+        if g is not None:
+            return g.trajectory.sample((t_ns - g.t0_ns) / NS)
+        if self.stop is not None:
+            return self.stop.sample((t_ns - self.stop_t0_ns) / NS)
+        h = self.controller.hold_target
+        if h is None:
+            return DesiredState(self.last_q.copy(), np.zeros(self.n), np.zeros(self.n))
+        return h
+
+    # ------------------------------------------------------------------- goals
+    def _refuse(self, goal: Goal, code: int, reason: str) -> list:
+        self.counts["refused"] += 1
+        self.log("error", f"goal {goal.goal_id or '(topic)'} refused: {reason}")
+        return [Finished(goal.goal_id, goal.kind, code, reason, self.last_t_ns or 0,
+                         goal.trajectory.duration if goal.trajectory is not None else 0.0)]
+
+    def refuse(self, goal_id: str, kind: str, code: int, reason: str) -> list:
+        """A goal that failed its checks (off the control path): its Finished event."""
+        return self._refuse(Goal(goal_id, None, kind), code, reason)
+
+    def offer(self, goal: Goal) -> list:
+        if self.last_t_ns is None or self.stale:
+            return self._refuse(goal, codes.INVALID_GOAL, "no current /joint_states to start from")
+        if self.lost_to:
+            return self._refuse(goal, codes.ABORTED_LOST_ARM, f"the arm is commanded by {self.lost_to!r}, "
+                                                              "not by this controller")
+        if self.fault:
+            return self._refuse(goal, codes.INVALID_GOAL, f"the joint states are faulty ({self.fault})")
+        now = self.last_t_ns
+        if goal.start_ns and goal.start_ns <= now:
+            return self._refuse(goal, codes.OLD_HEADER_TIMESTAMP,
+                                f"header.stamp {goal.start_ns / NS:.9f} s is not after the controller's "
+                                f"time {now / NS:.9f} s (sim time); use 0 to start at once")
+        busy = self.active is not None or self.pending is not None
+        if busy and self.config.policy == "reject":
+            running = self.active or self.pending
+            return self._refuse(goal, codes.INVALID_GOAL, f"goal {running.goal_id or '(topic)'} is running and "
+                                                          "new_trajectory_policy is 'reject'")
+        ref = self.desired_at(goal.start_ns or now).q
+        first = goal.trajectory.positions[0]
+        dev = np.abs(first - ref)
+        if np.any(dev > self.config.start_tolerance):
+            j = int(np.argmax(dev))
+            name = goal.trajectory.joint_names[j] if goal.trajectory.joint_names else f"joint {j}"
+            return self._refuse(goal, codes.INVALID_GOAL,
+                                f"the trajectory starts {dev[j]:.6g} rad away from the arm's desired position at "
+                                f"{name} (start {first[j]:.6g}, arm {ref[j]:.6g} rad); start_tolerance is "
+                                f"{self.config.start_tolerance:g} rad")
+        if goal.tolerances is None:
+            goal.tolerances = self.config.tolerances
+        goal.stats = TrackingStats(self.n)
+        events = []
+        if self.pending is not None:
+            events += self._finish_goal(self.pending, codes.PREEMPTED,
+                                        f"replaced by goal {goal.goal_id or '(topic)'} before it started")
+        self.pending = goal
+        self.counts["accepted"] += 1
+        self.log("info", f"goal {goal.goal_id or '(topic)'} accepted: {goal.kind or 'unnamed'}, "
+                         f"{len(goal.trajectory.times)} points, {goal.trajectory.duration:.4f} s"
+                         + (f", starts at {goal.start_ns / NS:.6f} s" if goal.start_ns else ""))
+        tt = min((now - goal.start_ns) / NS, 0.0) if goal.start_ns else 0.0
+        events.append(Feedback(goal.goal_id, now, tt, goal.trajectory.sample(0.0), self.last_q.copy(),
+                               self.last_qd.copy()))
+        return events
+
+    def cancel(self, goal_id: str) -> list:
+        if self.pending is not None and self.pending.goal_id == goal_id:
+            g, self.pending = self.pending, None
+            return self._finish_goal(g, codes.CANCELED, "canceled before it started")
+        g = self.active
+        if g is None or g.goal_id != goal_id or g.stop is not None:
+            return []
+        d = self.controller.last_desired
+        if d is None:
+            self.active = None
+            return self._finish_goal(g, codes.CANCELED, "canceled")
+        g.stop = plan_stop(d.q, d.qd, d.qdd, self.config.v_max, self.config.a_max, self.config.j_max)
+        g.stop_t0_ns = self.last_t_ns
+        self.log("info", f"goal {goal_id} canceled: stopping in {g.stop.T:.4f} s")
+        return []
+
+    def _finish_goal(self, g: Goal, code: int, reason: str) -> list:
+        s = g.stats or TrackingStats(self.n)
+        f = Finished(g.goal_id, g.kind, code, reason, self.last_t_ns or 0, g.trajectory.duration, s.samples,
+                     s.max_abs_error, s.rms_error, s.peak_effort, s.saturation_count)
+        self.counts[f.outcome if f.outcome != "rejected" else "refused"] += 1
+        level = "info" if code in (codes.SUCCESSFUL, codes.CANCELED, codes.PREEMPTED) else "error"
+        self.log(level, f"goal {g.goal_id or '(topic)'} {f.outcome} (code {code}) after {s.samples} ticks"
+                        + (f": {reason}" if reason else "") +
+                        (f"; max|e| = {s.max_abs_error.max():.3e} rad" if s.samples else ""))
+        return [f]
+
+    def _abort_all(self, code: int, reason: str) -> list:
+        events = []
+        for g in (self.active, self.pending):
+            if g is not None:
+                events += self._finish_goal(g, code, reason)
+        self.active = self.pending = None
+        self.stop = None
+        return events
+
+    # ------------------------------------------------------------------- ticks
+    def tick(self, t_ns: int, q, qd) -> Tick:
+        if self.lost_to:
+            self.last_q, self.last_qd = np.asarray(q, float), np.asarray(qd, float)
+            return Tick(t_ns, None)
+        if (self.last_tick is not None and t_ns == self.last_t_ns and not self.stale
+                and not self._reset_next):
+            return replace(self.last_tick, events=[], repeat=True)
+        q = np.asarray(q, dtype=float)
+        qd = np.asarray(qd, dtype=float)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            return self.bad_state(t_ns, f"non-finite joint state: q = {q.tolist()}, qd = {qd.tolist()}")
+        events = []
+        jump = 0.0 if self.last_q is None else float(np.max(np.abs(q - self.last_q)))
+        back = self.last_t_ns is not None and t_ns < self.last_t_ns
+        if self._reset_next or back or jump > self.config.jump_threshold:
+            if not self._reset_next:
+                why = (f"the state stamp went back from {self.last_t_ns / NS:.6f} to {t_ns / NS:.6f} s" if back
+                       else f"the position jumped by {jump:.4g} rad between two states (a reset?)")
+                events += self._abort_all(codes.ABORTED_STATE_JUMP, why)
+                self.log("warn", f"{why}: holding the new position")
+            self.stop = None
+            self.controller.reset(q)
+            self._reset_next = False
+            self.stale = False
+        if self.fault:
+            self.log("info", f"joint states fine again after: {self.fault}")
+            self.fault = ""
+        self.last_q, self.last_qd = q, qd
+        p = self.pending
+        if p is not None and (p.start_ns == 0 or t_ns >= p.start_ns):
+            if self.active is not None:
+                old = self.active
+                events += self._finish_goal(old, codes.CANCELED if old.stop is not None else codes.PREEMPTED,
+                                            "" if old.stop is not None else
+                                            f"replaced by goal {p.goal_id or '(topic)'}")
+            self.stop = None
+            self.active, self.pending = p, None
+            p.t0_ns = p.start_ns or t_ns
+            self._last_feedback_ns = None
+        g = self.active
+        desired = None
+        tt = -1.0
+        if g is not None:
+            tt = (t_ns - g.t0_ns) / NS
+            desired = self.desired_at(t_ns)
+        elif self.stop is not None:
+            desired = self.desired_at(t_ns)
+        try:
+            r = self.controller.step(t_ns / NS, q, qd, desired)
+        except NonFiniteStateError as e:
+            return self.bad_state(t_ns, str(e))
+        self.counts["ticks"] += 1
+        self.last_t_ns = t_ns
+        d = self.controller.last_desired
+        if g is not None:
+            g.stats.add(r.e, r.tau, r.saturated)
+            events += self._judge(g, t_ns, tt, r.e, r.ed)
+            if (self.active is g and (self._last_feedback_ns is None or
+                                      t_ns - self._last_feedback_ns >= self.config.feedback_period * NS)):
+                self._last_feedback_ns = t_ns
+                events.append(Feedback(g.goal_id, t_ns, tt, d, q, qd))
+        elif self.stop is not None and (t_ns - self.stop_t0_ns) / NS >= self.stop.T:
+            self.controller.hold(self.stop.final_state().q)
+            self.stop = None
+        tick = Tick(t_ns, r.tau, r.saturated, r.e, r.ed, d, tt, q, qd, events)
+        self.last_tick = tick
+        return tick
+
+    def _judge(self, g: Goal, t_ns: int, tt: float, e, ed) -> list:
+        if g.stop is not None:  # canceled: done when at rest
+            if (t_ns - g.stop_t0_ns) / NS >= g.stop.T:
+                self.active = None
+                self.controller.hold(g.stop.final_state().q)
+                return self._finish_goal(g, codes.CANCELED, "")
+            return []
+        tol = g.tolerances
+        T = g.trajectory.duration
+        if tt < T:
+            ae, aed = np.abs(e), np.abs(ed)
+            bad = (ae > tol.path_position) | (aed > tol.path_velocity)
+            if bad.any():
+                j = int(np.argmax(bad))
+                name = g.trajectory.joint_names[j] if g.trajectory.joint_names else f"joint {j}"
+                what = (f"position error {e[j]:.4g} rad (tolerance {tol.path_position[j]:g})"
+                        if ae[j] > tol.path_position[j] else
+                        f"velocity error {ed[j]:.4g} rad/s (tolerance {tol.path_velocity[j]:g})")
+                d = self.controller.last_desired
+                self.stop = plan_stop(d.q, d.qd, d.qdd, self.config.v_max, self.config.a_max, self.config.j_max)
+                self.stop_t0_ns = t_ns
+                self.active = None
+                return self._finish_goal(g, codes.PATH_TOLERANCE_VIOLATED,
+                                         f"{name}: {what} at t = {tt:.4f} s; stopping and holding")
+            return []
+        ok = np.all(np.abs(e) <= tol.goal_position) and np.all(np.abs(ed) <= tol.goal_velocity)
+        if ok or tt > T + tol.goal_time:
+            self.active = None
+            self.controller.hold(g.trajectory.final_state().q)
+            if ok:
+                return self._finish_goal(g, codes.SUCCESSFUL, "")
+            j = int(np.argmax(np.maximum(np.abs(e) / tol.goal_position, np.abs(ed) / tol.goal_velocity)))
+            return self._finish_goal(g, codes.GOAL_TOLERANCE_VIOLATED,
+                                     f"joint {j + 1}: error {e[j]:.4g} rad, {ed[j]:.4g} rad/s is still outside the "
+                                     f"goal tolerance ({tol.goal_position[j]:g} rad, {tol.goal_velocity[j]:g} rad/s) "
+                                     f"{tol.goal_time:g} s after the end; holding the last point")
+        return []
+
+    def bad_state(self, t_ns: int, reason: str) -> Tick:
+        """A state that cannot be used: repeat the last good command, abort, then hold."""
+        self.counts["bad_states"] += 1
+        if reason != self.fault:
+            self.log("error", f"bad joint state at t = {t_ns / NS:.6f} s: {reason}")
+        self.fault = reason
+        if self.last_tick is None or self.stale or self._reset_next or self.lost_to:
+            return Tick(t_ns, None)
+        events = self._abort_all(codes.ABORTED_BAD_STATE, f"bad joint state: {reason}; holding")
+        d = self.controller.last_desired
+        if d is not None:
+            self.controller.hold(d.q)
+        return Tick(t_ns, self.controller.last_command.copy(), events=events)
+
+    # ------------------------------------------------------------ watchdogs
+    def state_timeout(self, reason: str) -> list:
+        """No states for too long: abort, command nothing until states come back."""
+        if self.stale or self.last_t_ns is None:
+            return []
+        self.stale = True
+        self._reset_next = True
+        self.log("error", f"{reason}: stopped commanding")
+        return self._abort_all(codes.ABORTED_STATE_TIMEOUT, reason)
+
+    def commander(self, holder: str, ours: str) -> list:
+        """The sim's commander changed to ``holder`` ("" = free)."""
+        if holder and holder != ours:
+            if self.lost_to == holder:
+                return []
+            self.lost_to = holder
+            self.log("error", f"the arm is now commanded by {holder!r}: stopped commanding")
+            return self._abort_all(codes.ABORTED_LOST_ARM, f"the arm is now commanded by {holder!r}")
+        if self.lost_to:
+            self.log("info", f"the arm is free again ({holder or 'no commander'}): holding where it is")
+            self.lost_to = ""
+            self._reset_next = True
+        return []
