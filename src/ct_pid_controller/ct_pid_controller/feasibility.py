@@ -13,7 +13,7 @@ and the first problem found. What is checked, in order:
    Hermite), not only at the knots: every segment is resampled at spacing
    <= :data:`CHECK_STEP` and at least :data:`MIN_SUBSAMPLES` points inside; joint
    position, velocity, acceleration (and jerk when the table has ``j_max``) against
-   the PUMA table, vectorised over chunks of samples;
+   the PUMA table (with :data:`LIMIT_SLACK`), vectorised over chunks of samples;
 4. torque (when a dynamics function is given): the feedforward torque of the
    controller's model (rnea plus friction) over the knots and the resampled points,
    thinned evenly to at most :data:`MAX_TORQUE_POINTS` rnea calls.
@@ -35,6 +35,9 @@ MIN_SUBSAMPLES = 4
 MAX_CHECK_SAMPLES = 4_000_000
 MAX_TORQUE_POINTS = 400_000
 CHUNK = 50_000
+#: relative slack on v/a/j limits (absolute, in rad, on positions): a plan at t_min touches
+#: its limits, and the interpolation between its knots may pass them by round-off
+LIMIT_SLACK = 1e-6
 
 # Result codes (mirror minjerk_interfaces/action/ExecuteTrajectory; a test checks they agree).
 SUCCESSFUL = 0
@@ -149,7 +152,8 @@ def check_samples(times, derivatives, limits: Limits, joint_names, t_offset=0.0)
     first = None
     for what, k, unit, lo, hi in _checks(limits):
         x = derivatives[k]
-        bad = (x < lo) | (x > hi)
+        slack = LIMIT_SLACK if k == 0 else LIMIT_SLACK * hi
+        bad = (x < lo - slack) | (x > hi + slack)
         if bad.any():
             i = int(np.argmax(bad.any(axis=1)))
             if first is None or i < first[0]:
