@@ -1,122 +1,129 @@
-"""ct_pid_controller node: the computed-torque PID law in the sim's lockstep loop.
+"""ct_pid_controller node: the ROS shell around :class:`.supervisor.Supervisor`.
 
-Topics (names from parameters unless private):
+It converts messages and calls the ROS-free core; what the arm does is decided there.
 
-* subscribes ``/joint_states`` (sensor_msgs/JointState), ``/minjerk_planner/joint_trajectory``
-  (trajectory_msgs/JointTrajectory with positions, velocities and accelerations) and
-  ``/minjerk_planner/trajectory_kind`` (std_msgs/String, published by the planner just
-  before each trajectory; reported in that trajectory's summary). Each kind message
-  names one trajectory: the next one accepted, or, when the kind arrives after its
-  trajectory (the two topics are not ordered), the last accepted one still without
-  a kind;
-* publishes ``/effort_command`` (sensor_msgs/JointState, ``name`` + ``effort``),
-  ``~/tracking_error`` (minjerk_interfaces/TrackingError, every tick),
-  ``~/motion_summary`` (minjerk_interfaces/MotionSummary, when a trajectory ends) and
-  ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
+* ``/joint_states`` -> one ``/effort_command`` per state (lockstep; header.stamp = the
+  state's stamp, header.frame_id = this controller's commander id
+  ``<fully qualified node name>#<8 hex>``), ``~/tracking_error`` every tick.
+* ``/ct_pid_controller/execute_trajectory`` (minjerk_interfaces/action/ExecuteTrajectory):
+  every goal is accepted; its trajectory is checked off the control path (a worker
+  thread: :func:`.feasibility.check_trajectory`); a refused goal ends at once (abort) with
+  its code and reason and no feedback before; a goal that passes gets one feedback at
+  once (trajectory_time <= 0 while it waits for its start stamp), then feedback at
+  ``feedback_rate`` Hz of sim time while it runs; cancel stops the arm smoothly; the
+  result carries the motion's summary.
+* ``/ct_pid_controller/joint_trajectory`` (trajectory_msgs/JointTrajectory): the same
+  goals fire-and-forget (kind ""), outcome on the summary topic only.
+* ``header.stamp`` of a trajectory is its start in sim time: zero = the first tick after it
+  passed its checks; a stamp not after the controller's time is refused
+  (OLD_HEADER_TIMESTAMP); a later stamp waits.
+* ``/puma_sim/commander`` (std_msgs/String, transient local): when another commander holds
+  the arm, the running goal ends ABORTED_LOST_ARM and nothing is commanded until the arm
+  is free. Never published (a sim without the claim): the controller just commands.
+* ``~/motion_summary`` (reliable, transient local, depth 10) when a goal ends, and
+  ``/diagnostics``.
 
-Lockstep: every ``/joint_states`` message is answered by exactly one ``/effort_command``
-stamped with that state's stamp; a re-published state (same stamp) gets the same
-command again. Trajectory time is the states' stamp time (sim time).
-
-Before any trajectory the arm holds the first position received (the law with the
-desired state (q0, 0, 0): gravity/Coriolis compensation plus the PID terms). After a
-trajectory ends it holds the last point (outcome ``completed``).
-
-Trajectories are checked (:func:`ct_pid_controller.sampling.validate_trajectory`:
-joint names, reordered by name; strictly increasing times; finite values; joint
-limits; first point within ``start_tolerance`` of the current state: the measured
-position when holding, the desired position when a trajectory runs). A bad trajectory
-is rejected with a logged reason (and ``/diagnostics``) and the controller keeps doing
-what it did.
-``header.stamp`` is ignored: a trajectory starts (t = 0) at the first state tick
-after it is accepted.
-
-New trajectory while one runs, ``new_trajectory_policy``:
-
-* ``replace`` (default): the new trajectory must start within ``start_tolerance`` of
-  the running one's current *desired* position (not the measured one). If accepted,
-  the running one ends at the next tick with outcome ``replaced`` and the new one
-  starts at that tick (its t = 0 re-timed to the tick's stamp), so the desired position
-  jumps by at most ``start_tolerance``; desired velocity and acceleration become those
-  of the new first point (a rest-to-rest trajectory started mid-motion therefore stops
-  abruptly and may saturate: plan replacements from the current desired state for a
-  smooth hand-over). The integrator is kept.
-* ``reject``: the new trajectory is refused while one runs.
-
-Safety:
-
-* ``/joint_states`` older than ``state_timeout`` (wall clock, checked by a steady-clock
-  timer): the node stops commanding (no command is sent without a state anyway), aborts
-  the running trajectory (outcome ``aborted``) and reports (log + ``/diagnostics`` ERROR).
-  When states come back it resets and holds the position it then receives.
-* A state with non-finite values, missing joints or no velocities: the last good command
-  is sent again for that stamp (hold), the running trajectory is aborted and held at its
-  last desired position, and the fault is reported (log + ``/diagnostics``). Before any
-  good state (or right after a timeout) there is no command to hold: such a state is not
-  answered, so the lockstep sim does not step.
-* A state stamp that goes backwards, or a position that jumps by more than
-  ``state_jump_threshold`` between consecutive states (a sim reset): abort the running
-  trajectory, reset the integrator, hold the new position.
+Parameters: :data:`SCHEMA` (values in config/controller.yaml); what can change at run
+time (gains, tolerances, integral limit, policy, checks, feedback rate) takes effect
+through ``ros2 param set`` or is refused with the reason; the rest is read-only.
 """
 from __future__ import annotations
 
-from array import array
-
+import math
+import queue
+import secrets
+import sys
 import time
+import uuid
+from array import array
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from minjerk_interfaces.msg import MotionSummary, TrackingError
-from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from puma_description import load_table
+from minjerk_common import names as N
+from minjerk_common.joints import JointMismatch, order, pick
+from minjerk_common.params import Param, ParameterError, ParameterSet
+from minjerk_common.spin import run
+from minjerk_common.stamps import set_ns, to_ns
+from minjerk_interfaces.action import ExecuteTrajectory
+from minjerk_interfaces.msg import MotionSummary, TrackingError
+from puma_description import load_table, urdf_path
 
-from .law import Controller, Friction, NonFiniteStateError, TrackingStats, make_gains
+from . import feasibility as codes
+from .feasibility import GoalRefused, Limits, check_trajectory, model_dynamics
+from .law import Controller, Friction, make_gains
 from .model import build_model
-from .sampling import validate_trajectory
+from .supervisor import POLICIES, Finished, Feedback, Goal, Supervisor, SupervisorConfig, Tolerances, resolve_tolerances
 
-NODE_NAME = "ct_pid_controller"
-POLICIES = ("replace", "reject")
+NODE_NAME = N.CONTROLLER_NODE
+CHECKS = ("position", "velocity", "acceleration", "jerk", "effort")
+INF = math.inf
 
-# name, default, description. Declared once, values in config/controller.yaml.
-PARAMETERS = (
-    ("joint_names", [""], "Joint order of commands and reports; [''] = the PUMA table's joint names."),
-    ("urdf_path", "", "URDF of the controller's model; '' = puma_description's urdf/puma560.urdf."),
-    ("rate", 1000.0, "Nominal lockstep control rate (Hz); integrator steps are capped at 2/rate."),
-    ("natural_frequency", 40.0,
-     "w (rad/s): all three closed-loop poles of s^3 + Kv s^2 + Kp s + Ki at -w, "
-     "i.e. Kv = 3w, Kp = 3w^2, Ki = w^3."),
-    ("kp", [-1.0], "Kp override (1/s^2): one value or one per joint; negative = 3 w^2."),
-    ("kv", [-1.0], "Kv override (1/s): one value or one per joint; negative = 3 w."),
-    ("ki", [-1.0], "Ki override (1/s^3): one value or one per joint; negative = w^3, 0 = no I term."),
-    ("integral_limit", 0.005, "Clamp of |integral of e| per joint (rad s); conditional integration "
-     "also stops integrating into saturation."),
-    ("payload_mass", 0.0, "Payload estimate at the flange (kg), a point mass in the controller's model."),
-    ("payload_com", [0.0, 0.0, 0.0], "Payload centre of mass in the flange frame, DH frame 6 (m)."),
-    ("mass_scale", 1.0, "Scale of link masses and inertias in the controller's model (payload excluded)."),
-    ("armature_compensation", True, "Model the reflected rotor inertia Jm G^2 (table armature)."),
-    ("friction_compensation", True, "Feedforward of joint-side viscous + Coulomb friction (table) "
-     "at the desired velocity."),
-    ("friction_velocity_epsilon", 0.01, "Coulomb sign smoothing tanh(qd_d / epsilon) (rad/s)."),
-    ("start_tolerance", 0.01, "Max |first point - current state| per joint (rad) to accept a trajectory."),
-    ("state_timeout", 1.0, "Wall time (s) without /joint_states before the node stops and reports."),
-    ("state_jump_threshold", 0.05, "A position change (rad, any joint) between consecutive states above "
-     "this is a reset of the arm (e.g. /puma_sim/reset): abort, hold the new position."),
-    ("new_trajectory_policy", "replace", "A trajectory arriving while one runs: 'replace' (from the "
-     "current desired state) or 'reject'."),
-    ("diagnostics_period", 1.0, "Wall time (s) between /diagnostics reports."),
-    ("joint_states_topic", "/joint_states", "Measured joint state (sensor_msgs/JointState)."),
-    ("effort_command_topic", "/effort_command", "Commanded joint torques (sensor_msgs/JointState effort)."),
-    ("trajectory_topic", "/minjerk_planner/joint_trajectory", "Trajectories to track (JointTrajectory)."),
-    ("trajectory_kind_topic", "/minjerk_planner/trajectory_kind", "Kind of the next trajectory (std_msgs/String)."),
+SCHEMA = (
+    Param("joint_names", None, "Joint order of commands and reports; not set = the PUMA table's order.",
+          type="string_array", read_only=True,
+          check=lambda v: None if len(set(v)) == len(v) else f"joint_names repeat: {list(v)}"),
+    Param("urdf_path", None, "URDF of the controller's model; not set = puma_description's puma560.urdf.",
+          type="string", read_only=True),
+    Param("rate", 1000.0, "Nominal lockstep control rate; integrator steps are capped at 2/rate.", unit="Hz",
+          range=(0.0, 100000.0), exclusive_min=True, read_only=True),
+    Param("natural_frequency", 40.0, "w: all three closed-loop poles of s^3 + Kv s^2 + Kp s + Ki at -w "
+          "(Kv = 3w, Kp = 3w^2, Ki = w^3).", unit="rad/s", range=(0.0, 1000.0), exclusive_min=True),
+    Param("kp", None, "Kp override: one value or one per joint; not set = 3 w^2.", type="double_array",
+          unit="1/s^2", range=(0.0, INF), length=(1, 6)),
+    Param("kv", None, "Kv override: one value or one per joint; not set = 3 w.", type="double_array",
+          unit="1/s", range=(0.0, INF), length=(1, 6)),
+    Param("ki", None, "Ki override: one value or one per joint; not set = w^3, 0 = no I term.",
+          type="double_array", unit="1/s^3", range=(0.0, INF), length=(1, 6)),
+    Param("integral_limit", 0.005, "Clamp of |integral of e| per joint (plus conditional integration).",
+          unit="rad s", range=(0.0, 10.0)),
+    Param("payload_mass", 0.0, "Payload estimate at the flange, a point mass in the controller's model.",
+          unit="kg", range=(0.0, 1000.0), read_only=True),
+    Param("payload_com", [0.0, 0.0, 0.0], "Payload centre of mass in the flange frame (DH frame 6).", unit="m",
+          length=(3,), read_only=True),
+    Param("mass_scale", 1.0, "Scale of link masses and inertias in the controller's model.",
+          range=(0.0, 100.0), exclusive_min=True, read_only=True),
+    Param("armature_compensation", True, "Model the reflected rotor inertia Jm G^2.", read_only=True),
+    Param("friction_compensation", True, "Feedforward of joint-side viscous + Coulomb friction at the "
+          "desired velocity.", read_only=True),
+    Param("friction_velocity_epsilon", 0.01, "Coulomb sign smoothing tanh(qd_d / epsilon).", unit="rad/s",
+          range=(0.0, 10.0), exclusive_min=True, read_only=True),
+    Param("start_tolerance", 0.01, "Max |first point - desired state at its start| per joint.", unit="rad",
+          range=(0.0, 10.0)),
+    Param("path_position_tolerance", 0.05, "Default |e| bound while a goal runs (JointTolerance 0 = this).",
+          unit="rad", range=(0.0, INF), exclusive_min=True),
+    Param("path_velocity_tolerance", None, "Default |e'| bound while a goal runs; not set = no check.",
+          type="double", unit="rad/s", range=(0.0, INF), exclusive_min=True),
+    Param("goal_position_tolerance", 0.01, "Default |e| bound at the end for SUCCESSFUL.", unit="rad",
+          range=(0.0, INF), exclusive_min=True),
+    Param("goal_velocity_tolerance", 0.05, "Default |e'| bound at the end for SUCCESSFUL.", unit="rad/s",
+          range=(0.0, INF), exclusive_min=True),
+    Param("goal_time_tolerance", 0.5, "Default time after the end for the goal tolerance to be met.", unit="s",
+          range=(0.0, 3600.0)),
+    Param("limit_checks", ["position", "velocity", "acceleration", "jerk", "effort"],
+          "Limits every goal's interpolated curve is checked against (jerk: once the table has j_max; "
+          "effort: the controller's model).", choices=CHECKS),
+    Param("state_timeout", 1.0, "Wall time without /joint_states before the goal aborts and commanding stops.",
+          unit="s", range=(0.0, 3600.0), exclusive_min=True, read_only=True),
+    Param("state_jump_threshold", 0.05, "A position change between consecutive states above this is a reset "
+          "of the arm: abort, hold the new position.", unit="rad", range=(0.0, 10.0), exclusive_min=True),
+    Param("new_trajectory_policy", "replace", "A goal arriving while one runs: replace (the old one is "
+          "PREEMPTED when the new one starts) or reject (the new one is refused).", choices=POLICIES),
+    Param("feedback_rate", 20.0, "Action feedback rate in sim time.", unit="Hz", range=(10.0, 1000.0)),
+    Param("diagnostics_period", 1.0, "Wall time between /diagnostics reports.", unit="s",
+          range=(0.0, 3600.0), exclusive_min=True, read_only=True),
+    Param("joint_states_topic", N.JOINT_STATES, "Measured joint state.", read_only=True),
+    Param("effort_command_topic", N.EFFORT_COMMAND, "Commanded joint torques.", read_only=True),
+    Param("trajectory_topic", N.CONTROLLER_TRAJECTORY, "Fire-and-forget trajectory input.", read_only=True),
 )
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
@@ -127,366 +134,347 @@ def _f64(x) -> array:
     return array("d", np.ascontiguousarray(x, dtype=float).tobytes())
 
 
-def _stamp_seconds(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
 def trajectory_arrays(msg: JointTrajectory):
-    """``times (K,)``, positions/velocities/accelerations ``(K, len(msg.joint_names))``
-    from a JointTrajectory; raises ValueError on ragged or missing fields."""
-    n = len(msg.joint_names)
-    K = len(msg.points)
-    times = np.empty(K)
-    out = {f: np.empty((K, n)) for f in ("positions", "velocities", "accelerations")}
-    for k, pt in enumerate(msg.points):
-        times[k] = pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9
-        for f, arr in out.items():
-            vals = getattr(pt, f)
-            if len(vals) != n:
-                raise ValueError(f"point {k} has {len(vals)} {f}, expected {n} (one per joint "
-                                 "name); positions, velocities and accelerations are all required")
-            arr[k] = vals
-    return times, out["positions"], out["velocities"], out["accelerations"]
-
-
-class _Motion:
-    """An accepted trajectory, its start stamp and its statistics."""
-
-    def __init__(self, traj, kind: str, n: int):
-        self.traj = traj
-        self.kind = kind
-        self.start = None  # stamp (s) of its first tick
-        self.stats = TrackingStats(n)
+    """times (K,), positions (K, m), velocities, accelerations ((K, m) or empty) of a message;
+    GoalRefused(INVALID_GOAL) when the points are ragged."""
+    pts = msg.points
+    times = np.fromiter((p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in pts), float, len(pts))
+    out = []
+    for f in ("positions", "velocities", "accelerations"):
+        rows = [getattr(p, f) for p in pts]
+        lens = {len(r) for r in rows}
+        if f != "positions" and lens <= {0}:
+            out.append(None)
+            continue
+        if len(lens) > 1:
+            raise GoalRefused(codes.INVALID_GOAL, f"the points carry different numbers of {f} ({sorted(lens)}); "
+                                                  "each needs one per joint name")
+        out.append(np.array(rows, dtype=float).reshape(len(pts), -1))
+    return times, out[0], out[1], out[2]
 
 
 class CtPidControllerNode(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
-        for name, default, text in PARAMETERS:
-            self.declare_parameter(name, default, ParameterDescriptor(description=text))
-        p = {name: self.get_parameter(name).value for name, _, _ in PARAMETERS}
-
-        self.table = load_table()
-        names = [x for x in p["joint_names"] if x]
-        self.joint_names = list(names) if names else list(self.table.joint_names)
-        if sorted(self.joint_names) != sorted(self.table.joint_names):
-            raise ValueError(f"joint_names {self.joint_names} must be a permutation of the table's "
-                             f"{list(self.table.joint_names)}")
-        # Internally everything is in table order; commands/reports use joint_names order.
-        self._out_order = np.array([self.table.joint_names.index(x) for x in self.joint_names])
-        self.n = self.table.n
-        if p["new_trajectory_policy"] not in POLICIES:
-            raise ValueError(f"new_trajectory_policy must be one of {POLICIES}, "
-                             f"got {p['new_trajectory_policy']!r}")
-        self.policy = p["new_trajectory_policy"]
-        self.start_tolerance = float(p["start_tolerance"])
-        self.state_timeout = float(p["state_timeout"])
-        self.jump_threshold = float(p["state_jump_threshold"])
-
-        model, data = build_model(p["urdf_path"] or None, self.table,
-                                  payload_mass=float(p["payload_mass"]),
-                                  payload_com=list(p["payload_com"]),
-                                  mass_scale=float(p["mass_scale"]),
-                                  armature=bool(p["armature_compensation"]))
-        gains = make_gains(float(p["natural_frequency"]), self.n, p["kp"], p["kv"], p["ki"])
-        friction = (Friction.from_table(self.table, float(p["friction_velocity_epsilon"]))
-                    if p["friction_compensation"] else None)
-        self.controller = Controller(model, data, gains, self.table.tau_max,
-                                     integral_limit=float(p["integral_limit"]),
-                                     friction=friction, max_dt=2.0 / float(p["rate"]))
-
-        self.kind = ""           # latest kind message not yet attached to a trajectory
-        self.awaiting_kind = None  # the last accepted _Motion when it got no kind
-        self.motion = None       # the running _Motion
-        self.pending = None      # accepted, starts at the next tick
-        self.last_stamp = None   # stamp (s) of the last state answered
-        self.last_header = None
-        self.last_q = None
-        self.last_state_wall = None
-        self.last_command_msg = None
-        self.stale = False
-        self.fault = ""          # last state fault, "" when fine
-        self.last_rejection = ""
-        self.counts = {"accepted": 0, "rejected": 0, "completed": 0, "replaced": 0, "aborted": 0,
-                       "bad_states": 0, "ticks": 0}
-        self._state_index = None
+        self.params = p = ParameterSet(self, SCHEMA, apply=self._apply)
+        self.table = table = load_table()
+        self.n = table.n
+        self.joint_names = list(p.joint_names) if p.joint_names else list(table.joint_names)
+        if sorted(self.joint_names) != sorted(table.joint_names):
+            raise ParameterError(f"parameter joint_names {self.joint_names} must be a permutation of the "
+                                 f"table's {list(table.joint_names)}")
+        self._out = np.array([table.joint_names.index(x) for x in self.joint_names])
+        urdf = p.urdf_path or str(urdf_path())
+        kw = dict(payload_mass=p.payload_mass, payload_com=list(p.payload_com), mass_scale=p.mass_scale,
+                  armature=p.armature_compensation)
+        model, data = build_model(urdf, table, **kw)
+        self.friction = (Friction.from_table(table, p.friction_velocity_epsilon)
+                         if p.friction_compensation else None)
+        self.controller = Controller(model, data, make_gains(p.natural_frequency, self.n, p.kp, p.kv, p.ki),
+                                     table.tau_max, integral_limit=p.integral_limit, friction=self.friction,
+                                     max_dt=2.0 / p.rate)
+        # The checks run in a worker thread with their own model data (Pinocchio Data is per thread).
+        check_model, check_data = build_model(urdf, table, **kw)
+        self._dynamics = model_dynamics(check_model, check_data, self.friction)
+        self.supervisor = Supervisor(self.controller, self._config(p.values), log=self._log)
+        self.commander_id = f"{self.get_fully_qualified_name()}#{secrets.token_hex(4)}"
+        self.holder = None  # never heard from the sim
+        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="goal-checks")
+        self._checked: queue.SimpleQueue = queue.SimpleQueue()
+        self._goals = {}  # goal id -> [goal handle or None, Future or None, cancel requested]
+        self._state_idx = None
         self._state_names = None
+        self._last_state_wall = None
+        self.last_refusal = ""
 
-        self.cmd_pub = self.create_publisher(JointState, p["effort_command_topic"], 10)
+        self.cmd_pub = self.create_publisher(JointState, p.effort_command_topic, 10)
         # Deep history: a recorder that falls a few hundred ticks behind must not lose any.
         self.err_pub = self.create_publisher(TrackingError, "~/tracking_error", 1000)
-        self.sum_pub = self.create_publisher(MotionSummary, "~/motion_summary", 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, p["joint_states_topic"], self.on_joint_state, 10)
-        self.create_subscription(String, p["trajectory_kind_topic"], self.on_kind, 10)
-        self.create_subscription(JointTrajectory, p["trajectory_topic"], self.on_trajectory, 10)
+        latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.sum_pub = self.create_publisher(MotionSummary, "~/motion_summary", latched)
+        self.diag_pub = self.create_publisher(DiagnosticArray, N.DIAGNOSTICS, 10)
+        self.create_subscription(JointState, p.joint_states_topic, self.on_joint_state, 10)
+        self.create_subscription(JointTrajectory, p.trajectory_topic, self.on_trajectory, 10)
+        holder_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(String, N.SIM_COMMANDER, self.on_commander, holder_qos)
+        self.action = ActionServer(self, ExecuteTrajectory, N.EXECUTE_TRAJECTORY, execute_callback=self._execute,
+                                   goal_callback=lambda _goal: GoalResponse.ACCEPT,
+                                   cancel_callback=self._on_cancel,
+                                   # a client that falls behind a fast lockstep sim still gets every one
+                                   feedback_pub_qos_profile=QoSProfile(depth=100))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(max(min(self.state_timeout / 4.0, 0.1), 0.005), self.on_watchdog, clock=steady)
-        self.create_timer(float(p["diagnostics_period"]), self.publish_diagnostics, clock=steady)
-        g = gains
+        self.create_timer(0.01, self.on_watchdog, clock=steady)
+        self.create_timer(p.diagnostics_period, self.publish_diagnostics, clock=steady)
+        g = self.controller.gains
         self.get_logger().info(
-            f"ready: w={p['natural_frequency']} rad/s, kp={np.round(g.kp, 3).tolist()}, "
-            f"kv={np.round(g.kv, 3).tolist()}, ki={np.round(g.ki, 3).tolist()}, policy={self.policy}, "
-            f"payload={p['payload_mass']} kg, mass_scale={p['mass_scale']}, "
-            f"armature={p['armature_compensation']}, friction={p['friction_compensation']}; "
-            "waiting for /joint_states")
+            f"ready as commander {self.commander_id}: w = {p.natural_frequency} rad/s, kp = "
+            f"{np.round(g.kp, 3).tolist()}, kv = {np.round(g.kv, 3).tolist()}, ki = {np.round(g.ki, 3).tolist()}, "
+            f"policy {p.new_trajectory_policy}, payload {p.payload_mass} kg, mass_scale {p.mass_scale}, armature "
+            f"{p.armature_compensation}, friction {p.friction_compensation}; waiting for {p.joint_states_topic}")
 
-    # ------------------------------------------------------------------ inputs
-    def on_kind(self, msg: String) -> None:
-        if self.awaiting_kind is not None:  # its trajectory came first
-            self.awaiting_kind.kind = msg.data
-            self.awaiting_kind = None
-            self.kind = ""
+    # ------------------------------------------------------------ parameters
+    def _config(self, v) -> SupervisorConfig:
+        n = self.n
+        tol = Tolerances(np.full(n, v["path_position_tolerance"]),
+                         np.full(n, v["path_velocity_tolerance"] if v["path_velocity_tolerance"] else INF),
+                         np.full(n, v["goal_position_tolerance"]), np.full(n, v["goal_velocity_tolerance"]),
+                         v["goal_time_tolerance"])
+        return SupervisorConfig(tol, self.table.v_max, self.table.a_max, getattr(self.table, "j_max", None),
+                                policy=v["new_trajectory_policy"], start_tolerance=v["start_tolerance"],
+                                jump_threshold=v["state_jump_threshold"], feedback_period=1.0 / v["feedback_rate"])
+
+    def _apply(self, changes, v):
+        """Make a run-time change take effect, or say why not (then nothing changes)."""
+        try:
+            gains = make_gains(v["natural_frequency"], self.n, v["kp"], v["kv"], v["ki"])
+        except ValueError as e:
+            return str(e)
+        self.controller.gains = gains
+        self.controller.integral_limit = float(v["integral_limit"])
+        self.supervisor.config = self._config(v)
+        self.get_logger().info(f"parameters changed: {dict(changes)}")
+        return None
+
+    def _limits(self) -> tuple[Limits | None, object]:
+        checks = set(self.params.limit_checks)
+        t = self.table
+        big = np.full(self.n, INF)
+        lim = Limits(t.q_min if "position" in checks else -big, t.q_max if "position" in checks else big,
+                     t.v_max if "velocity" in checks else big, t.a_max if "acceleration" in checks else big,
+                     t.tau_max, getattr(t, "j_max", None) if "jerk" in checks else None)
+        return lim, (self._dynamics if "effort" in checks else None)
+
+    # ----------------------------------------------------------------- goals
+    def _log(self, level: str, text: str) -> None:
+        # one call site per severity: rclpy refuses a site whose severity changes
+        if level == "info":
+            self.get_logger().info(text)
+        elif level == "warn":
+            self.get_logger().warning(text)
         else:
-            self.kind = msg.data
+            self.get_logger().error(text)
 
-    def _read_state(self, msg: JointState):
-        """q, qd in table order; raises ValueError when the state is unusable."""
-        if self._state_names != list(msg.name):
-            names = list(msg.name)
-            missing = [x for x in self.table.joint_names if x not in names]
-            if missing:
-                raise ValueError(f"/joint_states lacks joints {missing}")
-            self._state_index = np.array([names.index(x) for x in self.table.joint_names])
-            self._state_names = names
-        if len(msg.position) != len(msg.name) or len(msg.velocity) != len(msg.name):
-            raise ValueError(f"/joint_states needs a position and a velocity per name "
-                             f"({len(msg.name)} names, {len(msg.position)} positions, "
-                             f"{len(msg.velocity)} velocities)")
-        q = np.asarray(msg.position, dtype=float)[self._state_index]
-        qd = np.asarray(msg.velocity, dtype=float)[self._state_index]
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            raise NonFiniteStateError(f"non-finite /joint_states: position {q.tolist()}, "
-                                      f"velocity {qd.tolist()}")
-        return q, qd
+    def _submit(self, gid: str, traj: JointTrajectory, kind: str, path=(), goal=(), goal_time=0.0) -> None:
+        """Check the goal in the worker; the result comes back through ``_checked``."""
+        limits, dynamics = self._limits()
+        defaults = self.supervisor.config.tolerances
+        names = list(self.table.joint_names)
 
-    def on_joint_state(self, msg: JointState) -> None:
-        try:
-            self._on_joint_state(msg)
-        except Exception as exc:  # a bug must not leave the arm without a command
-            self.get_logger().error(f"control tick failed: {exc!r}")
-            self._bad_state(msg, _stamp_seconds(msg.header.stamp), exc)
+        def check():
+            try:
+                times, pos, vel, acc = trajectory_arrays(traj)
+                t = check_trajectory(traj.joint_names, names, times, pos, vel, acc, limits, dynamics)
+                tol = resolve_tolerances(defaults, names, path, goal, goal_time)
+                self._checked.put(Goal(gid, t, kind, to_ns(traj.header.stamp), tol))
+            except GoalRefused as e:
+                self._checked.put((gid, kind, e.code, e.reason))
+            except Exception as e:  # noqa: BLE001 - a refusal with the reason, never a lost goal
+                self._checked.put((gid, kind, codes.INVALID_GOAL, f"cannot check the goal: {type(e).__name__}: {e}"))
 
-    def _on_joint_state(self, msg: JointState) -> None:
-        t = _stamp_seconds(msg.header.stamp)
-        self.last_state_wall = time.monotonic()
-        if (not self.stale and self.last_stamp is not None and t == self.last_stamp
-                and self.last_command_msg is not None):
-            self.cmd_pub.publish(self.last_command_msg)  # re-published state: same answer
-            return
-        try:
-            q, qd = self._read_state(msg)
-        except ValueError as exc:
-            self._bad_state(msg, t, exc)
-            return
-        jump = 0.0 if self.last_q is None else float(np.max(np.abs(q - self.last_q)))
-        if (self.stale or self.last_stamp is None or t < self.last_stamp
-                or jump > self.jump_threshold):
-            why = ("first state" if self.last_stamp is None else
-                   "states resumed after a timeout" if self.stale else
-                   f"state stamp went back from {self.last_stamp:.6f} to {t:.6f} s"
-                   if t < self.last_stamp else
-                   f"the position jumped by {jump:.4g} rad between states (sim reset?)")
-            if self.motion is not None:
-                self._finish("aborted", t)
-            self.pending = None
-            self.controller.reset(q)
-            self.stale = False
-            self.get_logger().info(f"{why}: holding q = {np.round(q, 5).tolist()}")
-        if self.fault:
-            self.get_logger().info(f"joint states fine again after: {self.fault}")
-            self.fault = ""
-        self.last_q = q
+        self._worker.submit(check)
 
-        if self.pending is not None:
-            if self.motion is not None:
-                self._finish("replaced", t)
-            self.motion, self.pending = self.pending, None
-            self.motion.start = t
-        desired = None
-        traj_time = -1.0
-        if self.motion is not None:
-            traj_time = t - self.motion.start
-            desired = self.motion.traj.sample(traj_time)
-        try:
-            tau, sat, e, ed = self.controller.step(t, q, qd, desired)
-        except NonFiniteStateError as exc:  # non-finite desired or torque
-            self._bad_state(msg, t, exc)
-            return
-        self.last_stamp = t
-        self.last_header = msg.header
-        self.counts["ticks"] += 1
-        self._publish_command(msg.header, tau)
-        self._publish_tracking(msg.header, traj_time, q, qd, tau, sat, e)
-        if self.motion is not None:
-            self.motion.stats.add(e, tau, sat)
-            if traj_time >= self.motion.traj.duration:
-                self._finish("completed", t)
-                self.controller.hold(self.controller.last_desired.q)
-
-    def _bad_state(self, msg: JointState, t: float, exc: Exception) -> None:
-        """Hold: send the last good command for this stamp, abort the motion, report.
-
-        Before any good state there is no command to hold: the state is not answered
-        (the lockstep sim then does not step) and the fault is reported."""
-        self.counts["bad_states"] += 1
-        text = str(exc)
-        first = self.last_command_msg is None or self.stale
-        if text != self.fault:
-            self.get_logger().error(
-                f"bad joint state at t={t:.6f} s: {text}; " +
-                ("no good state yet: not answering" if first else "holding the last command"))
-        self.fault = text
-        if first:
-            self.publish_diagnostics()
-            return
-        if self.motion is not None:
-            self._finish("aborted", t)
-            if self.controller.last_desired is not None:
-                self.controller.hold(self.controller.last_desired.q)
-        self.pending = None
-        self._publish_command(msg.header, self.controller.last_command)
-        self.last_stamp = t
-        self.publish_diagnostics()
+    def _drain(self) -> None:
+        while True:
+            try:
+                item = self._checked.get_nowait()
+            except queue.Empty:
+                return
+            if isinstance(item, Goal):
+                if self._goals.get(item.goal_id, [None, None, False])[2]:
+                    self._handle([Finished(item.goal_id, item.kind, codes.CANCELED, "canceled before it started",
+                                           self.supervisor.last_t_ns or 0, item.trajectory.duration)])
+                else:
+                    self._handle(self.supervisor.offer(item))
+            else:
+                self._handle(self.supervisor.refuse(*item))
 
     def on_trajectory(self, msg: JointTrajectory) -> None:
-        try:
-            if self.last_q is None or self.stale:
-                raise ValueError("no current /joint_states to start from")
-            if self.fault:
-                raise ValueError(f"joint states are faulty ({self.fault})")
-            running = self.motion is not None or self.pending is not None
-            if running and self.policy == "reject":
-                raise ValueError("a trajectory is running and new_trajectory_policy is 'reject'")
-            last = self.controller.last_desired
-            reference = last.q if running and last is not None else self.last_q
-            times, pos, vel, acc = trajectory_arrays(msg)
-            traj = validate_trajectory(msg.joint_names, self.table.joint_names, times, pos, vel, acc,
-                                       reference, self.start_tolerance,
-                                       self.table.q_min, self.table.q_max)
-        except ValueError as exc:
-            self.counts["rejected"] += 1
-            self.kind = ""  # the kind announced for this trajectory
-            self.last_rejection = str(exc)
-            self.get_logger().error(f"rejected trajectory ({len(msg.points)} points): {exc}")
-            self.publish_diagnostics()
-            return
-        self.counts["accepted"] += 1
-        self.pending = _Motion(traj, self.kind, self.n)
-        self.awaiting_kind = None if self.kind else self.pending
-        self.kind = ""
-        self.get_logger().info(
-            f"accepted {self.pending.kind or 'unnamed'} trajectory: {len(traj.times)} points, "
-            f"{traj.duration:.4f} s" + (" (replaces the running one)" if running else ""))
+        gid = uuid.uuid4().hex
+        self._goals[gid] = [None, None, False]
+        self._submit(gid, msg, "")
 
-    # ----------------------------------------------------------------- outputs
-    def _publish_command(self, header, tau) -> None:
-        cmd = JointState()
-        cmd.header = header
-        cmd.name = self.joint_names
-        cmd.effort = _f64(np.asarray(tau)[self._out_order])
-        self.cmd_pub.publish(cmd)
-        self.last_command_msg = cmd
+    async def _execute(self, gh):
+        gid = bytes(gh.goal_id.uuid).hex()
+        fut = Future()
+        self._goals[gid] = [gh, fut, False]
+        g = gh.request
+        self._submit(gid, g.trajectory, g.kind,
+                     [(t.name, t.position, t.velocity) for t in g.path_tolerance],
+                     [(t.name, t.position, t.velocity) for t in g.goal_tolerance],
+                     g.goal_time_tolerance.sec + g.goal_time_tolerance.nanosec * 1e-9)
+        result = await fut
+        if result.error_code == codes.SUCCESSFUL:
+            gh.succeed()
+        elif result.error_code == codes.CANCELED and gh.is_cancel_requested:
+            gh.canceled()
+        else:
+            gh.abort()
+        return result
 
-    def _publish_tracking(self, header, traj_time, q, qd, tau, sat, e) -> None:
-        o = self._out_order
-        d = self.controller.last_desired
-        m = TrackingError()
-        m.header = header
+    def _on_cancel(self, gh):
+        gid = bytes(gh.goal_id.uuid).hex()
+        entry = self._goals.get(gid)
+        if entry is None:
+            return CancelResponse.REJECT
+        entry[2] = True
+        self._handle(self.supervisor.cancel(gid))
+        return CancelResponse.ACCEPT
+
+    def _handle(self, events) -> None:
+        for ev in events:
+            entry = self._goals.get(ev.goal_id)
+            if isinstance(ev, Feedback):
+                if entry is not None and entry[0] is not None:
+                    entry[0].publish_feedback(self._feedback(ev))
+                continue
+            self._finished(ev, entry)
+
+    def _feedback(self, ev: Feedback):
+        o = self._out
+        fb = ExecuteTrajectory.Feedback()
+        set_ns(fb.header.stamp, ev.t_ns)
+        fb.joint_names = self.joint_names
+        fb.trajectory_time = float(ev.trajectory_time)
+        d = ev.desired
+        e, ed = ev.error
+        fb.desired = JointTrajectoryPoint(positions=_f64(d.q[o]), velocities=_f64(d.qd[o]),
+                                          accelerations=_f64(d.qdd[o]))
+        fb.actual = JointTrajectoryPoint(positions=_f64(ev.q[o]), velocities=_f64(ev.qd[o]))
+        fb.error = JointTrajectoryPoint(positions=_f64(e[o]), velocities=_f64(ed[o]))
+        return fb
+
+    def _finished(self, f: Finished, entry) -> None:
+        self._goals.pop(f.goal_id, None)
+        if f.outcome == "rejected" or f.code == codes.ABORTED_LOST_ARM and f.samples == 0:
+            self.last_refusal = f.reason
+        o = self._out
+        n = self.n
+        m = MotionSummary()
+        set_ns(m.header.stamp, f.t_ns)
+        m.header.frame_id = self.commander_id
+        m.goal_id = f.goal_id if entry is not None and entry[0] is not None else ""
+        m.kind = f.kind
         m.joint_names = self.joint_names
-        m.trajectory_time = float(traj_time)
+        m.outcome = f.outcome
+        m.error_code = int(f.code)
+        m.error_string = f.reason
+        m.duration = float(f.duration)
+        m.samples = int(f.samples)
+        stats = [np.zeros(n) if len(x) == 0 else np.asarray(x) for x in
+                 (f.max_abs_error, f.rms_error, f.peak_effort, f.saturation_count)]
+        m.max_abs_error = _f64(stats[0][o])
+        m.rms_error = _f64(stats[1][o])
+        m.peak_effort = _f64(stats[2][o])
+        m.saturation_count = [int(x) for x in stats[3][o]]
+        self.sum_pub.publish(m)
+        if entry is not None and entry[1] is not None and not entry[1].done():
+            entry[1].set_result(ExecuteTrajectory.Result(error_code=int(f.code), error_string=f.reason, summary=m))
+
+    # ----------------------------------------------------------------- ticks
+    def _read_state(self, msg: JointState):
+        names = msg.name
+        if self._state_names != names:
+            self._state_idx = order(names, self.table.joint_names)
+            self._state_names = list(names)
+        k = len(names)
+        return (pick(msg.position, self._state_idx, k, "/joint_states position"),
+                pick(msg.velocity, self._state_idx, k, "/joint_states velocity"))
+
+    def on_joint_state(self, msg: JointState) -> None:
+        t_ns = to_ns(msg.header.stamp)
+        self._last_state_wall = time.monotonic()
+        self._drain()
+        try:
+            q, qd = self._read_state(msg)
+        except JointMismatch as e:
+            self._state_names = None
+            tick = self.supervisor.bad_state(t_ns, str(e))
+        else:
+            try:
+                tick = self.supervisor.tick(t_ns, q, qd)
+            except Exception as e:  # noqa: BLE001 - a bug must not leave the arm without a command
+                self.get_logger().error(f"control tick failed: {e!r}")
+                tick = self.supervisor.bad_state(t_ns, f"internal error: {e!r}")
+        if tick.command is not None:
+            self._command(msg.header.stamp, tick.command)
+            if tick.e is not None and not tick.repeat:
+                self._tracking(msg.header.stamp, tick)
+        self._handle(tick.events)
+
+    def _command(self, stamp, tau) -> None:
+        cmd = JointState()
+        cmd.header.stamp = stamp
+        cmd.header.frame_id = self.commander_id
+        cmd.name = self.joint_names
+        cmd.effort = _f64(np.asarray(tau)[self._out])
+        self.cmd_pub.publish(cmd)
+
+    def _tracking(self, stamp, tk) -> None:
+        o = self._out
+        d = tk.desired
+        m = TrackingError()
+        m.header.stamp = stamp
+        m.joint_names = self.joint_names
+        m.trajectory_time = float(tk.trajectory_time)
         m.desired_position = _f64(d.q[o])
-        m.actual_position = _f64(q[o])
+        m.actual_position = _f64(tk.q[o])
         m.desired_velocity = _f64(d.qd[o])
-        m.actual_velocity = _f64(qd[o])
-        m.position_error = _f64(e[o])
-        m.velocity_error = _f64((d.qd - qd)[o])
-        m.commanded_effort = _f64(np.asarray(tau)[o])
-        m.saturated = np.asarray(sat)[o].tolist()
+        m.actual_velocity = _f64(tk.qd[o])
+        m.position_error = _f64(tk.e[o])
+        m.velocity_error = _f64(tk.ed[o])
+        m.commanded_effort = _f64(np.asarray(tk.command)[o])
+        m.saturated = np.asarray(tk.saturated)[o].tolist()
         self.err_pub.publish(m)
 
-    def _finish(self, outcome: str, t: float) -> None:
-        motion, self.motion = self.motion, None
-        self.counts[outcome] += 1
-        s = motion.stats
-        o = self._out_order
-        m = MotionSummary()
-        if self.last_header is not None:
-            m.header.frame_id = self.last_header.frame_id
-        m.header.stamp.sec = int(np.floor(t))
-        m.header.stamp.nanosec = min(int(round((t - np.floor(t)) * 1e9)), 999_999_999)
-        m.kind = motion.kind
-        m.joint_names = self.joint_names
-        m.outcome = outcome
-        m.duration = float(motion.traj.duration)
-        m.samples = int(s.samples)
-        m.max_abs_error = s.max_abs_error[o].tolist()
-        m.rms_error = s.rms_error[o].tolist()
-        m.peak_effort = s.peak_effort[o].tolist()
-        m.saturation_count = [int(x) for x in s.saturation_count[o]]
-        self.sum_pub.publish(m)
-        text = (f"{motion.kind or 'unnamed'} trajectory {outcome} after {s.samples} ticks: max|e| = "
-                f"{np.format_float_scientific(s.max_abs_error.max(), 3) if s.samples else 'n/a'} rad, "
-                f"saturated ticks = {int(s.saturation_count.sum())}")
-        if outcome == "completed":
-            self.get_logger().info(text)
-        else:
-            self.get_logger().warning(text)
+    def on_commander(self, msg: String) -> None:
+        self.holder = msg.data
+        self._handle(self.supervisor.commander(msg.data, self.commander_id))
+        self.publish_diagnostics()
 
     def on_watchdog(self) -> None:
-        if self.last_state_wall is None or self.stale:
+        self._drain()
+        if self._last_state_wall is None:
             return
-        age = time.monotonic() - self.last_state_wall
-        if age > self.state_timeout:
-            self.stale = True
-            self.get_logger().error(f"/joint_states is {age:.3f} s old (state_timeout "
-                                    f"{self.state_timeout} s): stopped commanding")
-            if self.motion is not None:
-                self._finish("aborted", self.last_stamp if self.last_stamp is not None else 0.0)
-            self.pending = None
+        age = time.monotonic() - self._last_state_wall
+        if age > self.params.state_timeout and not self.supervisor.stale:
+            self._handle(self.supervisor.state_timeout(
+                f"/joint_states is {age:.3f} s old (state_timeout {self.params.state_timeout} s)"))
             self.publish_diagnostics()
 
     def publish_diagnostics(self) -> None:
+        s = self.supervisor
         st = DiagnosticStatus()
         st.name = f"{self.get_name()}: control loop"
         st.hardware_id = "puma560"
-        if self.last_state_wall is None:
-            st.level, st.message = WARN, "waiting for /joint_states"
-        elif self.stale:
-            st.level, st.message = ERROR, f"/joint_states older than {self.state_timeout} s: stopped"
-        elif self.fault:
-            st.level, st.message = ERROR, f"bad joint state, holding the last command: {self.fault}"
-        elif self.motion is not None:
-            st.level, st.message = OK, "tracking"
-        else:
-            st.level, st.message = OK, "holding"
-        values = {**{k: str(v) for k, v in self.counts.items()},
-                  "last_rejection": self.last_rejection,
-                  "last_stamp": "" if self.last_stamp is None else f"{self.last_stamp:.6f}"}
+        mode = s.mode
+        st.level, st.message = {
+            "waiting for states": (WARN, "waiting for /joint_states"),
+            "stale": (ERROR, f"/joint_states older than {self.params.state_timeout} s: stopped commanding"),
+            "lost": (ERROR, f"the arm is commanded by {s.lost_to!r}: stopped commanding"),
+        }.get(mode, (OK, mode))
+        if s.fault:
+            st.level, st.message = ERROR, f"bad joint state, holding the last command: {s.fault}"
+        values = {**{k: str(v) for k, v in s.counts.items()}, "commander_id": self.commander_id,
+                  "arm_holder": "(not published)" if self.holder is None else self.holder,
+                  "last_refusal": self.last_refusal,
+                  "last_stamp": "" if s.last_t_ns is None else f"{s.last_t_ns * 1e-9:.6f}"}
         st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [st]
         self.diag_pub.publish(arr)
 
+    def close(self) -> None:
+        self._worker.shutdown(wait=False, cancel_futures=True)
+        for gh, fut, _ in list(self._goals.values()):
+            if fut is not None and not fut.done():
+                fut.cancel()
+
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = CtPidControllerNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        # spin_once in a loop: EventsExecutor.spin() (rclpy 7.1) does not return on SIGINT.
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    sys.exit(run(CtPidControllerNode, NODE_NAME, args))
 
 
 if __name__ == "__main__":
