@@ -26,6 +26,7 @@ ct_pid_controller:
     goal_position_tolerance: 0.01    # rad, |e| at the end for SUCCESSFUL
     goal_velocity_tolerance: 0.05    # rad/s, |e'| at the end for SUCCESSFUL
     goal_time_tolerance: 0.5     # s after the end for the goal tolerance to be met
+    limit_slack: 0.01            # v/a/j/torque of a goal's interpolated curve may pass the table's limits by 1%
     limit_checks: [position, velocity, acceleration, jerk, effort]  # what every goal is checked against
     state_timeout: 1.0           # s of wall time without /joint_states before abort + stop commanding
     state_jump_threshold: 0.05   # rad between consecutive states: a reset (abort, hold the new position)

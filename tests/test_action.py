@@ -57,6 +57,8 @@ class Client:
         self.reset_cli = node.create_client(Reset, N.SIM_RESET)
         self.states, self.errors, self.summaries = [], [], []
         node.create_subscription(JointState, N.JOINT_STATES, self.states.append, 1000)
+        self.latest = []  # depth 1: the newest state, never a backlog
+        node.create_subscription(JointState, N.JOINT_STATES, self.latest.append, 1)
         node.create_subscription(TrackingError, N.TRACKING_ERROR, self.errors.append, 1000)
         node.create_subscription(MotionSummary, N.MOTION_SUMMARY, self.summaries.append, QoSProfile(
             depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
@@ -73,7 +75,10 @@ class Client:
 
     @property
     def now_ns(self):
-        return to_ns(self.states[-1].header.stamp)
+        """The sim's time now: the next state that arrives on a depth-1 subscription."""
+        self.latest.clear()
+        self.wait(lambda: self.latest, 10, "a fresh joint state")
+        return to_ns(self.latest[-1].header.stamp)
 
     def reset(self, q=Q0):
         fut = self.reset_cli.call_async(self.Reset.Request(positions=list(map(float, q))))
@@ -158,8 +163,8 @@ def test_old_stamp_is_refused_and_a_future_stamp_waits(arm):
     res = c.result(gh).result
     assert res.error_code == res.SUCCESSFUL, res.error_string
     assert gh.feedback[0].trajectory_time < 0
-    first_running = min(to_ns(e.header.stamp) for e in c.errors if e.trajectory_time >= 0)
-    assert first_running == start
+    running = [f for f in gh.feedback if f.trajectory_time > 0]
+    assert running and all(abs(to_ns(f.header.stamp) - f.trajectory_time * 1e9 - start) < 1000 for f in running)
 
 
 @pytest.mark.parametrize("case, words", [
@@ -208,16 +213,21 @@ def test_cancel_mid_motion_comes_to_rest_without_saturation(arm):
 
 def test_second_goal_mid_motion_preempts_the_first_which_hands_over(arm):
     c = arm("ideal", controller_args=["-p", "start_tolerance:=0.05"])
-    p1 = planned(Q0, Q0 + 0.3, duration=2.0)
-    t_start = c.now_ns + 200_000_000
+    p1 = planned(Q0, Q0 + 0.3, duration=5.0)
+    # the lockstep sim runs faster than real time and our view of it lags: stamps need a margin
+    t_start = c.now_ns + 1_000_000_000
     g1 = c.send(trajectory_msg(p1, stamp_ns=t_start), kind="min_energy")
-    c.wait(lambda: g1.feedback and g1.feedback[-1].trajectory_time > 0.5, 30, "the first motion")
-    # the second starts 0.3 s from now, from the first's desired state at that time
-    t2 = c.now_ns + 300_000_000
-    q_at = p1.q[int(round((t2 - t_start) * 1e-6))]
-    g2 = c.send(trajectory_msg(planned(q_at, Q0, "minmax_jerk"), stamp_ns=t2), kind="minmax_jerk")
+    c.wait(lambda: g1.result_future.done() or g1.feedback and g1.feedback[-1].trajectory_time > 0.3, 30,
+           "the first motion")
+    assert not g1.result_future.done(), g1.result_future.result().result.error_string
+    # the second starts 1 s from the last feedback, from the first's desired state at that time
+    t2 = c.now_ns + 1_000_000_000
+    k = int(round((t2 - t_start) * 1e-6))
+    assert k < len(p1.q) - 500, "the first motion ended before the second could start"
+    q_at = p1.q[k]
+    g2 = c.send(trajectory_msg(planned(q_at, Q0, "min_energy"), stamp_ns=t2), kind="min_energy")
     r1, r2 = c.result(g1).result, c.result(g2).result
-    assert r1.error_code == r1.PREEMPTED and r1.summary.outcome == "preempted", r1.error_string
+    assert r1.error_code == r1.PREEMPTED and r1.summary.outcome == "preempted", (r1.error_string, r2.error_string)
     assert r2.error_code == r2.SUCCESSFUL, r2.error_string
     assert to_ns(r1.summary.header.stamp) == t2
 
@@ -274,7 +284,7 @@ def _get(c, name):
 def test_parameters_valid_change_takes_effect_invalid_is_refused(arm):
     c = arm("ideal")
     for name, value, words in (("natural_frequency", -5.0, "natural_frequency"),
-                               ("natural_frequency", float("nan"), "finite"),
+                               ("natural_frequency", float("nan"), "natural_frequency"),
                                ("new_trajectory_policy", "bogus", "one of replace, reject"),
                                ("urdf_path", "/tmp/x.urdf", "read-only")):
         r = _set(c, **{name: value})

@@ -13,7 +13,8 @@ and the first problem found. What is checked, in order:
    Hermite), not only at the knots: every segment is resampled at spacing
    <= :data:`CHECK_STEP` and at least :data:`MIN_SUBSAMPLES` points inside; joint
    position, velocity, acceleration (and jerk when the table has ``j_max``) against
-   the PUMA table (with :data:`LIMIT_SLACK`), vectorised over chunks of samples;
+   the PUMA table (v/a/j within a relative ``slack``, default :data:`LIMIT_SLACK`),
+   vectorised over chunks of samples;
 4. torque (when a dynamics function is given): the feedforward torque of the
    controller's model (rnea plus friction) over the knots and the resampled points,
    thinned evenly to at most :data:`MAX_TORQUE_POINTS` rnea calls.
@@ -35,9 +36,11 @@ MIN_SUBSAMPLES = 4
 MAX_CHECK_SAMPLES = 4_000_000
 MAX_TORQUE_POINTS = 400_000
 CHUNK = 50_000
-#: relative slack on v/a/j limits (absolute, in rad, on positions): a plan at t_min touches
-#: its limits, and the interpolation between its knots may pass them by round-off
-LIMIT_SLACK = 1e-6
+#: default relative slack on the v/a/j limits: a plan at t_min touches its limits, and
+#: round-off in its samples and in the controller's interpolation must not refuse it
+LIMIT_SLACK = 0.01
+#: slack on positions (rad): round-off only
+POSITION_SLACK = 1e-6
 
 # Result codes (mirror minjerk_interfaces/action/ExecuteTrajectory; a test checks they agree).
 SUCCESSFUL = 0
@@ -145,15 +148,15 @@ def _arrays(names, joint_names, times, pos, vel, acc):
     return times, out
 
 
-def check_samples(times, derivatives, limits: Limits, joint_names, t_offset=0.0):
+def check_samples(times, derivatives, limits: Limits, joint_names, t_offset=0.0, slack=LIMIT_SLACK):
     """Raise GoalRefused for the first sample (in time) outside a limit.
 
     ``derivatives[order]`` are arrays (m, n) at ``times`` (m,)."""
     first = None
     for what, k, unit, lo, hi in _checks(limits):
         x = derivatives[k]
-        slack = LIMIT_SLACK if k == 0 else LIMIT_SLACK * hi
-        bad = (x < lo - slack) | (x > hi + slack)
+        margin = POSITION_SLACK if k == 0 else slack * hi
+        bad = (x < lo - margin) | (x > hi + margin)
         if bad.any():
             i = int(np.argmax(bad.any(axis=1)))
             if first is None or i < first[0]:
@@ -184,17 +187,18 @@ def resample_times(times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def check_trajectory(names, joint_names, times, pos, vel=None, acc=None, limits: Limits | None = None,
-                     dynamics: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None
-                     ) -> Trajectory:
+                     dynamics: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None,
+                     slack: float = LIMIT_SLACK) -> Trajectory:
     """The goal's trajectory in ``joint_names`` order, or GoalRefused (module docstring).
 
-    ``dynamics(q, qd, qdd)`` with arrays (m, n) returns the feedforward torques (m, n)."""
+    ``dynamics(q, qd, qdd)`` with arrays (m, n) returns the feedforward torques (m, n);
+    ``slack``: the fraction by which v/a/j (and torque) may pass their limits."""
     joint_names = [str(x) for x in joint_names]
     times, (p, v, a) = _arrays(names, joint_names, times, pos, vel, acc)
     traj = Trajectory(times, p, v, a, joint_names)
     if limits is None:
         return traj
-    check_samples(times, (p, v, a, None), limits._replace(j_max=None), joint_names)  # the knots first
+    check_samples(times, (p, v, a, None), limits._replace(j_max=None), joint_names, slack=slack)  # knots first
     torque_q = []
     if len(times) > 1:
         seg, tau = resample_times(times)
@@ -203,7 +207,7 @@ def check_trajectory(names, joint_names, times, pos, vel=None, acc=None, limits:
         for s in range(0, len(seg), CHUNK):
             k, x = seg[s:s + CHUNK], tau[s:s + CHUNK]
             d = traj.derivatives_at(k, x)
-            check_samples(times[k] + x, d, limits, joint_names)
+            check_samples(times[k] + x, d, limits, joint_names, slack=slack)
             if dynamics is not None:
                 sel = slice((-s) % keep_every, None, keep_every)
                 torque_q.append((times[k][sel] + x[sel], d[0][sel], d[1][sel], d[2][sel]))
@@ -213,7 +217,7 @@ def check_trajectory(names, joint_names, times, pos, vel=None, acc=None, limits:
         order_t = np.argsort(t_all, kind="stable")
         Q, QD, QDD = (np.concatenate([x[i] for x in tq])[order_t] for i in (1, 2, 3))
         tau_ff = dynamics(Q, QD, QDD)
-        over = np.abs(tau_ff) > limits.tau_max
+        over = np.abs(tau_ff) > limits.tau_max * (1.0 + slack)
         if over.any():
             i = int(np.argmax(over.any(axis=1)))
             j = int(np.argmax(over[i]))

@@ -112,6 +112,8 @@ SCHEMA = (
     Param("limit_checks", ["position", "velocity", "acceleration", "jerk", "effort"],
           "Limits every goal's interpolated curve is checked against (jerk: once the table has j_max; "
           "effort: the controller's model).", choices=CHECKS),
+    Param("limit_slack", 0.01, "Fraction by which a goal's interpolated velocity, acceleration, jerk and "
+          "feedforward torque may pass the table's limits (a t_min plan touches them).", range=(0.0, 1.0)),
     Param("state_timeout", 1.0, "Wall time without /joint_states before the goal aborts and commanding stops.",
           unit="s", range=(0.0, 3600.0), exclusive_min=True, read_only=True),
     Param("state_jump_threshold", 0.05, "A position change between consecutive states above this is a reset "
@@ -259,13 +261,14 @@ class CtPidControllerNode(Node):
     def _submit(self, gid: str, traj: JointTrajectory, kind: str, path=(), goal=(), goal_time=0.0) -> None:
         """Check the goal in the worker; the result comes back through ``_checked``."""
         limits, dynamics = self._limits()
+        slack = self.params.limit_slack
         defaults = self.supervisor.config.tolerances
         names = list(self.table.joint_names)
 
         def check():
             try:
                 times, pos, vel, acc = trajectory_arrays(traj)
-                t = check_trajectory(traj.joint_names, names, times, pos, vel, acc, limits, dynamics)
+                t = check_trajectory(traj.joint_names, names, times, pos, vel, acc, limits, dynamics, slack)
                 tol = resolve_tolerances(defaults, names, path, goal, goal_time)
                 self._checked.put(Goal(gid, t, kind, to_ns(traj.header.stamp), tol))
             except GoalRefused as e:

@@ -197,6 +197,7 @@ class Supervisor:
         self.stop: Stop | None = None  # a goal-less stop (after a path violation)
         self.stop_t0_ns = 0
         self.last_t_ns: int | None = None  # stamp of the last good tick
+        self.now_ns = 0  # stamp of the tick being handled (the time of its events)
         self.last_q: np.ndarray | None = None
         self.last_qd: np.ndarray | None = None
         self.last_tick: Tick | None = None
@@ -311,7 +312,8 @@ class Supervisor:
 
     def _finish_goal(self, g: Goal, code: int, reason: str) -> list:
         s = g.stats or TrackingStats(self.n)
-        f = Finished(g.goal_id, g.kind, code, reason, self.last_t_ns or 0, g.trajectory.duration, s.samples,
+        f = Finished(g.goal_id, g.kind, code, reason, self.now_ns or self.last_t_ns or 0, g.trajectory.duration,
+                     s.samples,
                      s.max_abs_error, s.rms_error, s.peak_effort, s.saturation_count)
         self.counts[f.outcome if f.outcome != "rejected" else "refused"] += 1
         level = "info" if code in (codes.SUCCESSFUL, codes.CANCELED, codes.PREEMPTED) else "error"
@@ -342,6 +344,7 @@ class Supervisor:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             return self.bad_state(t_ns, f"non-finite joint state: q = {q.tolist()}, qd = {qd.tolist()}")
         events = []
+        self.now_ns = t_ns
         jump = 0.0 if self.last_q is None else float(np.max(np.abs(q - self.last_q)))
         back = self.last_t_ns is not None and t_ns < self.last_t_ns
         if self._reset_next or back or jump > self.config.jump_threshold:

@@ -147,3 +147,24 @@ def test_stop_peaks_are_exact_and_T_is_the_shortest_within_limits(seed):
 def test_stop_from_rest_is_immediate():
     stop = plan_stop(Q0, np.zeros(6), np.zeros(6), TABLE.v_max, TABLE.a_max)
     assert stop.T == 0.0 and np.array_equal(stop.sample(0.1).q, Q0)
+
+
+
+def test_knots_microseconds_apart_with_nanosecond_times_overshoot_between_them():
+    """A message carries times in ns. Two knots a few us apart whose states were computed at
+    the unrounded times no longer agree with each other: the interpolant between them
+    swings far past the limit (the check sees it and refuses)."""
+    h = 7e-6
+    t = np.array([0.0, 0.05, 0.05 + h])
+    a_max = TABLE.a_max[0]
+    v = np.array([0.0, a_max * 0.05, a_max * (0.05 + h)])  # constant acceleration a_max on joint 1
+    pos = np.tile(Q0, (3, 1))
+    pos[:, 0] += 0.5 * a_max * t**2
+    vel = np.zeros((3, 6))
+    vel[:, 0] = v
+    acc = np.zeros((3, 6))
+    acc[:, 0] = a_max
+    check_trajectory(NAMES, NAMES, t, pos, vel, acc, LIM)  # consistent: fine
+    t_ns = t + np.array([0.0, 0.0, 0.5e-9])  # half a ns off: what rounding to ns can do
+    e = refused(NAMES, NAMES, t_ns, pos, vel, acc, LIM)
+    assert "acceleration of joint_1" in e.reason
