@@ -203,7 +203,8 @@ def test_cancel_mid_motion_comes_to_rest_without_saturation(arm):
     assert r.status == 5 and res.error_code == res.CANCELED, (r.status, res.error_string)
     assert sum(res.summary.saturation_count) == 0
     t_end = to_ns(res.summary.header.stamp)
-    c.wait(lambda: c.now_ns > t_end + 600_000_000, 30, "0.6 s after the stop")
+    c.wait(lambda: c.states and to_ns(c.states[-1].header.stamp) > t_end + 600_000_000 and c.errors
+           and to_ns(c.errors[-1].header.stamp) > t_end, 30, "0.6 s after the stop")
     after = [m for m in c.states if to_ns(m.header.stamp) >= t_end + 500_000_000]
     assert after and max(np.abs(m.velocity).max() for m in after) < 1e-3
     stop = [e for e in c.errors if t_cancel <= to_ns(e.header.stamp) <= t_end]
@@ -304,6 +305,8 @@ def test_parameters_valid_change_takes_effect_invalid_is_refused(arm):
     back = planned(Q0 + 0.3, Q0, duration=1.0)
     e5 = max(c.result(c.send(trajectory_msg(back))).result.summary.max_abs_error)
     assert _get(c, "natural_frequency").double_value == 5.0
+    print("max|e| at w = 40 and 5 rad/s:", e40, e5)
+    assert e5 > 3.0 * e40, (e40, e5)
 
 
 def test_bad_start_up_value_is_one_fatal_line_and_sigint_is_clean(launch, rclpy_node):
