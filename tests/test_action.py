@@ -41,7 +41,7 @@ def planned(q0, qf, kind="min_energy", duration=0.0):
 class Client:
     """Action client, sim reset, and the streams the tests look at."""
 
-    def __init__(self, node, procs):
+    def __init__(self, node, procs, all_states=True):
         from minjerk_interfaces.action import ExecuteTrajectory
         from minjerk_interfaces.msg import MotionSummary, TrackingError
         from minjerk_interfaces.srv import Reset
@@ -56,10 +56,11 @@ class Client:
                                    feedback_sub_qos_profile=QoSProfile(depth=1000))
         self.reset_cli = node.create_client(Reset, N.SIM_RESET)
         self.states, self.errors, self.summaries = [], [], []
-        node.create_subscription(JointState, N.JOINT_STATES, self.states.append, 1000)
+        if all_states:  # every state: a load that can make this process fall behind at 1 kHz
+            node.create_subscription(JointState, N.JOINT_STATES, self.states.append, 1000)
         self.latest = []  # depth 1: the newest state, never a backlog
         node.create_subscription(JointState, N.JOINT_STATES, self.latest.append, 1)
-        node.create_subscription(TrackingError, N.TRACKING_ERROR, self.errors.append, 1000)
+        node.create_subscription(TrackingError, N.TRACKING_ERROR, self.errors.append, 10000)
         node.create_subscription(MotionSummary, N.MOTION_SUMMARY, self.summaries.append, QoSProfile(
             depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
 
