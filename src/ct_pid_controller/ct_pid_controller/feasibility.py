@@ -16,14 +16,20 @@ and the first problem found. What is checked, in order:
    the PUMA table (v/a/j within a relative ``slack``, default :data:`LIMIT_SLACK`),
    vectorised over chunks of samples;
 4. torque (when a dynamics function is given): the feedforward torque of the
-   controller's model (rnea plus friction) over the knots and the resampled points,
-   thinned evenly to at most :data:`MAX_TORQUE_POINTS` rnea calls.
+   controller's model (rnea plus friction) over the resampled points (which start every
+   segment at its knot) and the last knot, thinned evenly to at most
+   :data:`MAX_TORQUE_POINTS` rnea calls.
+
+The check runs in a worker thread of the node: it works in chunks of :data:`CHUNK`
+samples and hands the GIL over between chunks and every :data:`YIELD_EVERY` rnea calls,
+so that a control tick waits for it at most that long.
 
 The first violation in time is reported with joint, time, value and limit.
 """
 from __future__ import annotations
 
 import math
+import time
 from typing import Callable, NamedTuple
 
 import numpy as np
@@ -35,7 +41,9 @@ CHECK_STEP = 1e-3
 MIN_SUBSAMPLES = 4
 MAX_CHECK_SAMPLES = 4_000_000
 MAX_TORQUE_POINTS = 400_000
-CHUNK = 50_000
+CHUNK = 4096
+#: rnea calls between two GIL hand-overs to the control thread
+YIELD_EVERY = 128
 #: default relative slack on the v/a/j limits: a plan at t_min touches its limits, and
 #: round-off in its samples and in the controller's interpolation must not refuse it
 LIMIT_SLACK = 0.01
@@ -186,6 +194,16 @@ def resample_times(times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return seg, frac * h[seg]
 
 
+def _check_torque(t, state, dynamics, tau_limit, joint_names) -> None:
+    tau_ff = dynamics(*state)
+    over = np.abs(tau_ff) > tau_limit
+    if over.any():
+        i = int(np.argmax(over.any(axis=1)))
+        j = int(np.argmax(over[i]))
+        raise GoalRefused(INVALID_GOAL, f"torque of {joint_names[j]} is {_fmt(tau_ff[i, j])} N m at t = {_fmt(t[i])} s "
+                                        f"(the controller's model), beyond its limit {_fmt(tau_limit[j])} N m")
+
+
 def check_trajectory(names, joint_names, times, pos, vel=None, acc=None, limits: Limits | None = None,
                      dynamics: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None,
                      slack: float = LIMIT_SLACK) -> Trajectory:
@@ -199,31 +217,25 @@ def check_trajectory(names, joint_names, times, pos, vel=None, acc=None, limits:
     if limits is None:
         return traj
     check_samples(times, (p, v, a, None), limits._replace(j_max=None), joint_names, slack=slack)  # knots first
-    torque_q = []
-    if len(times) > 1:
-        seg, tau = resample_times(times)
-        n_torque = min(len(seg), MAX_TORQUE_POINTS)
-        keep_every = max(1, math.ceil(len(seg) / max(n_torque, 1)))
-        for s in range(0, len(seg), CHUNK):
-            k, x = seg[s:s + CHUNK], tau[s:s + CHUNK]
-            d = traj.derivatives_at(k, x)
-            check_samples(times[k] + x, d, limits, joint_names, slack=slack)
-            if dynamics is not None:
-                sel = slice((-s) % keep_every, None, keep_every)
-                torque_q.append((times[k][sel] + x[sel], d[0][sel], d[1][sel], d[2][sel]))
+    tau_limit = limits.tau_max * (1.0 + slack)
+    if len(times) == 1:
+        if dynamics is not None:
+            _check_torque(times, (p, v, a), dynamics, tau_limit, joint_names)
+        return traj
+    seg, tau = resample_times(times)
+    # evenly thinned torque samples; the resampling starts every segment at its knot
+    keep_every = max(1, math.ceil(len(seg) / MAX_TORQUE_POINTS))
+    for s in range(0, len(seg), CHUNK):
+        k, x = seg[s:s + CHUNK], tau[s:s + CHUNK]
+        d = traj.derivatives_at(k, x)
+        t = times[k] + x
+        check_samples(t, d, limits, joint_names, slack=slack)
+        if dynamics is not None:
+            sel = slice((-s) % keep_every, None, keep_every)
+            _check_torque(t[sel], (d[0][sel], d[1][sel], d[2][sel]), dynamics, tau_limit, joint_names)
+        time.sleep(0)  # let the control thread have the GIL between chunks
     if dynamics is not None:
-        tq = [(times, p, v, a)] + torque_q
-        t_all = np.concatenate([x[0] for x in tq])
-        order_t = np.argsort(t_all, kind="stable")
-        Q, QD, QDD = (np.concatenate([x[i] for x in tq])[order_t] for i in (1, 2, 3))
-        tau_ff = dynamics(Q, QD, QDD)
-        over = np.abs(tau_ff) > limits.tau_max * (1.0 + slack)
-        if over.any():
-            i = int(np.argmax(over.any(axis=1)))
-            j = int(np.argmax(over[i]))
-            raise GoalRefused(INVALID_GOAL, f"torque of {joint_names[j]} is {_fmt(tau_ff[i, j])} N m at "
-                                            f"t = {_fmt(t_all[order_t][i])} s (the controller's model), "
-                                            f"beyond its limit {_fmt(limits.tau_max[j])} N m")
+        _check_torque(times[-1:], (p[-1:], v[-1:], a[-1:]), dynamics, tau_limit, joint_names)
     return traj
 
 
@@ -238,6 +250,8 @@ def model_dynamics(model, data, friction=None):
         out = np.empty_like(Q)
         for i in range(len(Q)):
             out[i] = pin.rnea(model, data, Q[i], QD[i], QDD[i])
+            if i % YIELD_EVERY == YIELD_EVERY - 1:
+                time.sleep(0)  # hand the GIL to the control thread now and then
         if friction is not None:
             out += friction_torque(QD, friction.viscous, friction.coulomb_pos, friction.coulomb_neg,
                                    friction.velocity_epsilon)
