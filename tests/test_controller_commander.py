@@ -9,6 +9,7 @@ from std_msgs.msg import String
 
 from conftest import spin_until
 from minjerk_common import names as N
+from minjerk_common.stamps import to_ns
 from test_action import Q0, arm, planned, trajectory_msg  # noqa: F401 - the arm fixture
 
 
@@ -29,10 +30,14 @@ def test_lost_arm_aborts_and_stops_commanding_until_free(arm, rclpy_node):
     # a new goal is refused while someone else holds the arm
     r2 = c.result(c.send(trajectory_msg(planned(Q0, Q0 + 0.1)))).result
     assert r2.error_code == r2.ABORTED_LOST_ARM
-    # nothing is commanded while the arm is someone else's (the lockstep sim stops stepping)
-    cmds.clear()
+    # nothing is commanded while the arm is someone else's: the lockstep sim, unanswered,
+    # stops stepping and the newest command stamp stops advancing
+    spin_until(rclpy_node, lambda: False, 1.0)  # drain what was in flight
+    newest = max(to_ns(m.header.stamp) for m in cmds)
+    t_sim = c.now_ns
     spin_until(rclpy_node, lambda: False, 1.0)
-    assert cmds == []
+    assert max(to_ns(m.header.stamp) for m in cmds) == newest and c.now_ns == t_sim
+    cmds.clear()
     holder.publish(String(data=""))  # free again: the controller holds where the arm is
     c.wait(lambda: len(cmds) > 10, 10, "commands again")
     assert all(m.header.frame_id == ours for m in cmds)
