@@ -326,3 +326,27 @@ def test_bad_start_up_value_is_one_fatal_line_and_sigint_is_clean(launch, rclpy_
     rc = good.stop()
     out = good.output()
     assert rc == 0 and "Traceback" not in out and "[FATAL]" not in out, out
+
+
+def test_sim_reset_mid_goal_aborts_with_state_jump_and_holds_the_new_position(arm):
+    c = arm("ideal")
+    gh = c.send(trajectory_msg(planned(Q0, Q0 + 0.3, duration=3.0)))
+    c.wait(lambda: gh.feedback and gh.feedback[-1].trajectory_time > 0.2, 30, "the motion")
+    q_new = Q0 - 0.2
+    fut = c.reset_cli.call_async(c.Reset.Request(positions=q_new.tolist()))
+    res = c.result(gh).result
+    assert res.error_code == res.ABORTED_STATE_JUMP and "jumped" in res.error_string, res.error_string
+    c.wait(fut.done, 10, "the reset")
+    t = c.now_ns
+    c.wait(lambda: to_ns(c.errors[-1].header.stamp) > t + 200_000_000, 30, "holding")
+    np.testing.assert_allclose(c.errors[-1].desired_position, q_new, atol=1e-6)
+
+
+def test_sim_gone_mid_goal_aborts_with_state_timeout(arm):
+    c = arm("ideal")
+    gh = c.send(trajectory_msg(planned(Q0, Q0 + 0.3, duration=3.0)))
+    c.wait(lambda: gh.feedback and gh.feedback[-1].trajectory_time > 0.2, 30, "the motion")
+    c.sim.kill()
+    c.procs = [c.ctl]
+    res = c.result(gh, 30).result
+    assert res.error_code == res.ABORTED_STATE_TIMEOUT and "state_timeout" in res.error_string, res.error_string

@@ -13,6 +13,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>minjerk_interfaces</exec_depend>
   <exec_depend>puma_description</exec_depend>
+  <exec_depend>minjerk_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <test_depend>python3-pytest</test_depend>
