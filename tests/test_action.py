@@ -159,7 +159,7 @@ def test_old_stamp_is_refused_and_a_future_stamp_waits(arm):
     p = planned(Q0, Q0 + 0.1, duration=0.3)
     res = c.result(c.send(trajectory_msg(p, stamp_ns=c.now_ns - 1_000_000))).result
     assert res.error_code == res.OLD_HEADER_TIMESTAMP, res.error_string
-    start = c.now_ns + 300_000_000
+    start = c.now_ns + 1_500_000_000  # margin: the lockstep sim runs faster than real time
     gh = c.send(trajectory_msg(p, stamp_ns=start))
     res = c.result(gh).result
     assert res.error_code == res.SUCCESSFUL, res.error_string
