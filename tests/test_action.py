@@ -350,3 +350,13 @@ def test_sim_gone_mid_goal_aborts_with_state_timeout(arm):
     c.procs = [c.ctl]
     res = c.result(gh, 30).result
     assert res.error_code == res.ABORTED_STATE_TIMEOUT and "state_timeout" in res.error_string, res.error_string
+
+
+def test_sigint_mid_goal_leaves_no_traceback_and_no_fatal_line(arm):
+    c = arm("ideal")
+    gh = c.send(trajectory_msg(planned(Q0, Q0 + 0.3, duration=3.0)))
+    c.wait(lambda: gh.feedback and gh.feedback[-1].trajectory_time > 0.2, 30, "the motion")
+    c.procs = [c.sim]
+    rc = c.ctl.stop()
+    out = c.ctl.output()
+    assert rc == 0 and "Traceback" not in out and "[FATAL]" not in out and "Exception" not in out, out
