@@ -4,8 +4,6 @@ controller's ExecuteTrajectory action and its topic input.
 Every test brings the nodes up with minjerk_bringup's Bringup (the same code as
 ``./minjerk bringup``) on its own ROS domain; trajectories come from the planner's core
 (``minjerk_planner.planning.plan``) and go to the controller as action goals."""
-import time
-
 import numpy as np
 import pytest
 
@@ -140,13 +138,13 @@ def test_killing_the_controller_brakes_the_sim(suite):
     ctrl.popen.kill()
     ctrl.popen.wait(5)
     c.procs = []  # the controller is dead on purpose
-    t_kill = time.monotonic()
-    c.states.clear()
-    c.wait(lambda: time.monotonic() > t_kill + 2.0, 10, "2 s after the kill")
-    assert len(c.states) > 100, "the sim stopped publishing"
-    q = np.array([m.position for m in c.states])
-    v = np.array([m.velocity for m in c.states])
-    # after the command timeout the arm is braked: at rest, not falling
-    tail = slice(len(c.states) // 2, None)
-    assert np.abs(v[tail]).max() < 1e-6
-    assert np.ptp(q[tail], axis=0).max() < 1e-6
+    t_kill = c.now_ns  # sim time (realtime mode: it goes on without the controller)
+    c.wait(lambda: c.states and to_ns(c.states[-1].header.stamp) > t_kill + 2_000_000_000, 30, "2 s after the kill")
+    # after the command timeout the arm is braked: at rest, not falling (judged by stamps:
+    # this process may receive states late)
+    tail = [m for m in c.states if to_ns(m.header.stamp) > t_kill + 1_000_000_000]
+    assert len(tail) > 100, "the sim stopped publishing"
+    q = np.array([m.position for m in tail])
+    v = np.array([m.velocity for m in tail])
+    assert np.abs(v).max() < 1e-6
+    assert np.ptp(q, axis=0).max() < 1e-6
