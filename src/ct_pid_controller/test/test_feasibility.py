@@ -1,5 +1,4 @@
 """Goal checks and the smooth stop: refusals with their reasons, limits between knots."""
-import time
 
 import numpy as np
 import pytest

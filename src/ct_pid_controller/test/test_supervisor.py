@@ -294,7 +294,6 @@ def test_real_dynamics_closed_loop_cancel_brings_the_arm_to_rest():
     sup = make()
     model, data = build_model(None, TABLE, armature=False)
     q, qd, t = Q0.copy(), np.zeros(N), 0
-    sup.offer  # noqa: B018
     for _ in range(5):
         t += MS
         tk = sup.tick(t, q, qd)
