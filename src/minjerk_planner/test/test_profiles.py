@@ -103,3 +103,17 @@ def test_resolve_duration():
         timing.resolve_duration(1.0, 1.2)
     with pytest.raises(ValueError):
         timing.resolve_duration(float("nan"), 1.2)
+
+
+def test_t_min_with_jerk_limits_meets_the_binding_limit_exactly():
+    rng = np.random.default_rng(7)
+    v, a, j = np.full(6, 5.0), np.full(6, 8.0), np.full(6, 160.0)
+    for kind in (MINMAX_JERK, MIN_ENERGY):
+        cv, ca, cj, _ = profiles.PEAK_COEFFICIENTS[kind]
+        S = np.abs(rng.uniform(-2, 2, (200, 6)) * rng.choice([1e-3, 1e-1, 1.0], (200, 1)))
+        T = timing.t_min_per_joint(kind, S, v, a, j)
+        ratio = np.maximum.reduce([cv * S / T / v, ca * S / T**2 / a, cj * S / T**3 / j])
+        np.testing.assert_allclose(ratio, 1.0, rtol=1e-12)  # one limit met with equality
+        # small moves are jerk-limited: the paper's two terms alone exceed j_max
+        T2 = timing.t_min_per_joint(kind, S, v, a)
+        assert (cj * S / T2**3 > j * (1 + 1e-9)).any()
