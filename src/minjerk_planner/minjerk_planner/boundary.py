@@ -227,6 +227,27 @@ def _piece_range(c, h):
     return np.nanmin(v, axis=-1), np.nanmax(v, axis=-1)
 
 
+def evaluate_pieces(breaks, coeffs, t, order: int = 3):
+    """Batched evaluation of per-joint piecewise polynomials with few pieces.
+
+    breaks (..., n, K+1), coeffs (..., n, K, 6), t (..., m) -> (order+1, ..., m, n).
+    Pieces are picked by counting the breaks at or before t (K small).
+    """
+    tt = t[..., :, None, None]  # (..., m, 1, 1)
+    br = breaks[..., None, :, :]  # (..., 1, n, K+1)
+    K = coeffs.shape[-2]
+    idx = np.clip((tt >= br[..., :-1]).sum(-1) - 1, 0, K - 1)  # (..., m, n)
+    start = np.take_along_axis(np.broadcast_to(br[..., :-1], idx.shape + (K,)), idx[..., None], -1)[..., 0]
+    tau = t[..., :, None] - start
+    c = np.take_along_axis(np.broadcast_to(coeffs[..., None, :, :, :], idx.shape + coeffs.shape[-2:]),
+                           idx[..., None, None], -2)[..., 0, :]  # (..., m, n, 6)
+    out = []
+    for _ in range(order + 1):
+        out.append(_horner(c, tau))
+        c = _derivative(c)
+    return np.stack(out)
+
+
 class Peaks(NamedTuple):
     """Per joint: exact max |q'|, |q''|, |q'''| and the position range over the trajectory."""
 
@@ -637,7 +658,8 @@ def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 24, fi
                 bisections: int = 40, span: float = 1e3):
     """Smallest synchronised feasible T per motion, vectorised over a batch.
 
-    States (B, n) (or (n,)); returns (T (B,), ok (B,)). ``ok`` is False where
+    States (B, n) (or (n,)); limits (n,) or one set per motion (B, n);
+    returns (T (B,), ok (B,)). ``ok`` is False where
     no T up to ``span`` times the characteristic time is feasible (T is then NaN).
     T is exactly 0 where the goal state equals the start state. The scan runs
     in decades of ``grid`` geometric points from a lower bound upwards, only
@@ -653,10 +675,13 @@ def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 24, fi
     lo = np.where(same, 1.0, np.maximum(_lower_bound(x0, x1, lim), 1e-3 * tau))
     top = np.where(same, 1.0, span * tau)
 
+    n = x0.q.shape[-1]
+    lim_b = Limits(*(None if x is None else np.broadcast_to(x, (B, n)) for x in lim))
+
     def margins(Ts, idx):  # Ts (G, len(idx)) for the motions idx -> (G, len(idx))
         xs0 = State(*(np.broadcast_to(x[idx], (Ts.shape[0], idx.size) + x.shape[1:]) for x in x0))
         xs1 = State(*(np.broadcast_to(x[idx], (Ts.shape[0], idx.size) + x.shape[1:]) for x in x1))
-        return _margin(kind, xs0, xs1, Ts, lim)
+        return _margin(kind, xs0, xs1, Ts, Limits(*(None if x is None else x[idx] for x in lim_b)))
 
     a = np.full(B, np.nan)
     b = np.full(B, np.nan)
@@ -669,12 +694,24 @@ def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 24, fi
             break
         stop_ = np.minimum(start[idx] * 10.0, top[idx])
         Tg = start[idx] * (stop_ / start[idx]) ** s
-        feas = margins(Tg, idx) <= LIMIT_RTOL
+        marg = margins(Tg, idx)
+        feas = marg <= LIMIT_RTOL
         hit = feas.any(axis=0)
-        k = np.argmax(feas, axis=0)
+        k = np.where(hit, np.argmax(feas, axis=0), grid + 1)
         cols = np.arange(idx.size)
-        b[idx[hit]] = Tg[k, cols][hit]
-        a[idx[hit]] = np.where(k > 0, Tg[np.maximum(k - 1, 0), cols], Tg[0, cols])[hit]
+        b_new = np.where(hit, Tg[np.minimum(k, grid), cols], np.nan)
+        a_new = np.where(k > 0, Tg[np.clip(k - 1, 0, grid), cols], Tg[0, cols])
+        # A window narrower than the grid shows as a dip of the margin: minimise it locally.
+        for _ in range(2):
+            g_dip, T_dip = _refine_dip(lambda T, sub: margins(T, idx[sub]), Tg, marg, k)
+            better = np.isfinite(T_dip)
+            b_new = np.where(better, T_dip, b_new)
+            a_new = np.where(better, Tg[np.maximum(g_dip - 1, 0), cols], a_new)
+            k = np.where(better, g_dip, k)
+            if not better.any():
+                break
+        hit = np.isfinite(b_new)
+        b[idx[hit]], a[idx[hit]] = b_new[hit], a_new[hit]
         found[idx[hit]] = True
         start[idx] = stop_
     ok = found & ~same
@@ -699,6 +736,48 @@ def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 24, fi
         ok[idx] = margins(T[idx][None, :], idx)[0] <= LIMIT_RTOL
     T = np.where(same, 0.0, np.where(ok, T, np.nan))
     return T, ok | same
+
+
+def _refine_dip(margins, Tg, marg, k, depth=0.3, iterations=40):
+    """First local minimum of the margin before grid index ``k`` (per column), minimised by golden section.
+
+    Returns (grid index of the dip, a feasible T inside it or NaN). The dip's
+    left neighbour is infeasible (it lies before the first feasible grid point).
+    """
+    G, B = marg.shape
+    g = np.arange(G)[:, None]
+    dip = np.zeros_like(marg, dtype=bool)
+    dip[1:-1] = (marg[1:-1] <= marg[:-2]) & (marg[1:-1] <= marg[2:])
+    dip &= (marg > LIMIT_RTOL) & (marg < depth) & (g < k[None, :])
+    has = dip.any(axis=0)
+    gd = np.argmax(dip, axis=0)
+    out = np.full(B, np.nan)
+    sub = np.flatnonzero(has)
+    if sub.size == 0:
+        return gd, out
+    lo, hi = np.log(Tg[gd[sub] - 1, sub]), np.log(Tg[gd[sub] + 1, sub])
+    phi = (np.sqrt(5.0) - 1) / 2
+    x1, x2 = hi - phi * (hi - lo), lo + phi * (hi - lo)
+    f = margins(np.exp(np.stack([x1, x2])), sub)
+    f1, f2 = f[0], f[1]
+    best_T = np.where(f1 <= f2, np.exp(x1), np.exp(x2))
+    best_f = np.minimum(f1, f2)
+    for _ in range(iterations):
+        left = f1 <= f2  # minimum in [lo, x2]
+        hi = np.where(left, x2, hi)
+        lo = np.where(left, lo, x1)
+        x1n = np.where(left, hi - phi * (hi - lo), x2)
+        x2n = np.where(left, x1, lo + phi * (hi - lo))
+        xe = np.where(left, x1n, x2n)
+        fe = margins(np.exp(xe)[None, :], sub)[0]
+        f1, f2 = np.where(left, fe, f2), np.where(left, f1, fe)
+        x1, x2 = x1n, x2n
+        take = fe < best_f
+        best_T, best_f = np.where(take, np.exp(xe), best_T), np.minimum(fe, best_f)
+    out[sub] = np.where(best_f <= LIMIT_RTOL, best_T, np.nan)
+    # a column whose dip did not reach feasibility: try its next dip (the caller loops)
+    marg[gd[sub[~(best_f <= LIMIT_RTOL)]], sub[~(best_f <= LIMIT_RTOL)]] = np.inf
+    return gd, out
 
 
 def _explain(kind, x0, x1, lim, span):

@@ -105,24 +105,24 @@ def min_energy_spline(vias, times, start: State | None = None, goal: State | Non
     if K > 1:
         # Unknowns (v_k, a_k), k = 1..K-1, at columns 2(k-1), 2(k-1)+1. Row pairs per interior knot k:
         # end of segment k-1 minus start of segment k, for jerk and for snap.
+        dq = np.diff(P, axis=0)  # (K, n)
+        k = np.arange(1, K)
         rows, cols, vals = [], [], []
         rhs = np.zeros((2 * (K - 1), n))
-        dq = np.diff(P, axis=0)  # (K, n)
+        known = np.stack([v, a], axis=1)  # (K+1, 2, n): end knots are given
         for r_off, (end, beg) in enumerate(((j_end, j_start), (s_end, s_start))):
-            for k in range(1, K):  # K - 1 knots: a short loop over vias, not samples
-                row = 2 * (k - 1) + r_off
-                # segment k-1: (dq, v_{k-1}, a_{k-1}, v_k, a_k); segment k: (dq, v_k, a_k, v_{k+1}, a_{k+1})
-                terms = [(k - 1, 1, end[k - 1, 1]), (k - 1, 2, end[k - 1, 2]), (k, 1, end[k - 1, 3]),
-                         (k, 2, end[k - 1, 4]), (k, 1, -beg[k, 1]), (k, 2, -beg[k, 2]),
-                         (k + 1, 1, -beg[k, 3]), (k + 1, 2, -beg[k, 4])]
-                rhs[row] -= end[k - 1, 0] * dq[k - 1] - beg[k, 0] * dq[k]
-                for knot, kind, coef in terms:
-                    if 1 <= knot <= K - 1:
-                        rows.append(row)
-                        cols.append(2 * (knot - 1) + kind - 1)
-                        vals.append(coef)
-                    else:
-                        rhs[row] -= coef * (v[knot] if kind == 1 else a[knot])
+            row = 2 * (k - 1) + r_off
+            # segment k-1: (dq, v_{k-1}, a_{k-1}, v_k, a_k); segment k: (dq, v_k, a_k, v_{k+1}, a_{k+1})
+            rhs[row] -= end[k - 1, 0, None] * dq[k - 1] - beg[k, 0, None] * dq[k]
+            for knot, which, coef in ((k - 1, 0, end[k - 1, 1]), (k - 1, 1, end[k - 1, 2]),
+                                      (k, 0, end[k - 1, 3] - beg[k, 1]), (k, 1, end[k - 1, 4] - beg[k, 2]),
+                                      (k + 1, 0, -beg[k, 3]), (k + 1, 1, -beg[k, 4])):
+                inner = (knot >= 1) & (knot <= K - 1)
+                rows.append(row[inner])
+                cols.append(2 * (knot[inner] - 1) + which)
+                vals.append(coef[inner])
+                rhs[row[~inner]] -= coef[~inner, None] * known[knot[~inner], which]
+        rows, cols, vals = (np.concatenate(x) for x in (rows, cols, vals))
         M = sp.csc_matrix((vals, (rows, cols)), shape=(2 * (K - 1), 2 * (K - 1)))
         x = scipy.sparse.linalg.splu(M).solve(rhs)
         v[1:K], a[1:K] = x[0::2], x[1::2]
@@ -143,9 +143,26 @@ def _initial_ratios(P):
     return d / d.sum()
 
 
+def _segment_energy(P, v, a, h):
+    """Integral of jerk^2 of each quintic Hermite segment: (n, K) for knot data (K+1, n), durations (K,)."""
+    c = boundary.min_energy_coefficients(State(P[:-1], v[:-1], a[:-1]), State(P[1:], v[1:], a[1:]), h)  # (K, n, 6)
+    c3, c4, c5 = c[..., 3], c[..., 4], c[..., 5]
+    hh = h[:, None]
+    # int_0^h (6 c3 + 24 c4 t + 60 c5 t^2)^2 dt, expanded
+    e = (36 * c3**2 * hh + 144 * c3 * c4 * hh**2 + (192 * c4**2 + 240 * c3 * c5) * hh**3
+         + 720 * c4 * c5 * hh**4 + 720 * c5**2 * hh**5)
+    return e.T
+
+
 def optimal_ratios(vias, lim: Limits | None = None, start: State | None = None, goal: State | None = None,
                    total: float = 1.0, maxiter: int = 200) -> np.ndarray:
-    """Segment-time fractions (K,) that minimise the weighted integral of jerk^2 at total ``total``."""
+    """Segment-time fractions (K,) that minimise the weighted integral of jerk^2 at total ``total``.
+
+    The gradient is exact and cheap by the envelope theorem: the via
+    velocities and accelerations are optimal for the given times, so the
+    derivative of the total with respect to one segment's duration is that
+    segment's own derivative with its end data held fixed.
+    """
     P = _check_vias(vias)
     K = P.shape[0] - 1
     r0 = _initial_ratios(P)
@@ -156,11 +173,19 @@ def optimal_ratios(vias, lim: Limits | None = None, start: State | None = None, 
     def cost(z):
         r = np.exp(z - z.max())
         r = r / r.sum()
-        tr = min_energy_spline(P, np.r_[0.0, np.cumsum(r)] * total, start, goal)
-        return float(np.log(w @ tr.jerk_energy() + 1e-300))
+        h = r * total
+        tr = min_energy_spline(P, np.r_[0.0, np.cumsum(h)], start, goal)
+        v = np.vstack([tr.coeffs[:, :, 1].T, np.zeros((1, P.shape[1])) if goal is None else goal.qd])
+        acc = np.vstack([2 * tr.coeffs[:, :, 2].T, np.zeros((1, P.shape[1])) if goal is None else goal.qdd])
+        E = float(w @ _segment_energy(P, v, acc, h).sum(axis=1))
+        dh = 1e-6 * h
+        dE = w @ (_segment_energy(P, v, acc, h + dh) - _segment_energy(P, v, acc, h - dh)) / (2 * dh)  # (K,)
+        # h = total * softmax(z): dh/dz = total (diag(r) - r r^T)
+        g = total * (r * dE - r * (r @ dE))
+        return np.log(E + 1e-300), g / (E + 1e-300)
 
-    res = scipy.optimize.minimize(cost, np.log(r0), method="L-BFGS-B", options={"maxiter": maxiter})
-    z = res.x if res.fun <= cost(np.log(r0)) else np.log(r0)
+    res = scipy.optimize.minimize(cost, np.log(r0), jac=True, method="L-BFGS-B", options={"maxiter": maxiter})
+    z = res.x if res.fun <= cost(np.log(r0))[0] else np.log(r0)
     r = np.exp(z - z.max())
     return r / r.sum()
 
@@ -257,7 +282,7 @@ def plan_min_energy(vias, lim: Limits, start: State | None = None, goal: State |
     return ViaPlan(traj, traj.knots.copy(), traj.duration, pk)
 
 
-def _search(margin, T0, decades=(-2, 3), per_decade=12, bisections=50):
+def _search(margin, T0, decades=(-1, 2), per_decade=12, bisections=40):
     """Smallest T with margin(T) <= LIMIT_RTOL: geometric scan upwards, then bisection (not monotone)."""
     Ts = T0 * np.logspace(decades[0], decades[1], per_decade * (decades[1] - decades[0]) + 1)
     prev = None
