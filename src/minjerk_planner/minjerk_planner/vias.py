@@ -340,7 +340,10 @@ def minmax_jerk_lp(vias, times, start: State | None = None, goal: State | None =
                                      bounds=[(None, None)] * N + [(0.0, None)], method="highs")
         if res.status != 0:
             raise ArithmeticError(f"minmax_jerk LP for joint {j + 1} failed: {res.message}")
-        U[j] = res.x[:N]
+        u = res.x[:N]
+        # HiGHS meets the equalities to its feasibility tolerance; the least-norm correction makes the
+        # trajectory pass the vias to rounding (it moves the peak jerk by that tolerance only).
+        U[j] = u + np.linalg.lstsq(A_eq, b_eq - A_eq @ u, rcond=None)[0]
     # Integrate exactly: piecewise cubics; knots are the grid nodes.
     coeffs = np.zeros((n, N, DEG + 1))
     q, v, a = P[0].copy(), v0.copy(), a0.copy()
