@@ -21,13 +21,15 @@ Sections 3 and 4 of the paper move from rest to rest. From a moving state
 Minimum time (:func:`t_min`): the smallest ``T`` at which every joint's
 profile stays within its limits (and the position limits, when given). The
 peaks are exact: a polynomial piece's extrema are at its ends and at the real
-roots of its derivative (companion-matrix eigenvalues, batched). Feasibility
+roots of its derivative (closed-form roots polished by Newton). Feasibility
 need not be monotone in ``T`` (from a moving start a long ``T`` can overshoot
 a position limit, a short one breaks the jerk limit, and two joints can have
-disjoint feasible windows), so the search scans a geometric grid of ``T``,
-rescans the first feasible step finely, then bisects the boundary; the result
-is checked with the exact peaks. A feasible window narrower than the fine
-grid could be missed, which gives a longer, still feasible ``T``.
+disjoint feasible windows), so the search scans a geometric grid of ``T``
+decade by decade, zooms into every dip of the worst margin between grid
+points (a feasible window narrower than the grid), rescans the first
+feasible step finely, then finds its left edge by k-section; the result is
+checked with the exact peaks. A window that neither the grid nor a dip
+reveals is missed, which gives a longer, still feasible ``T`` (or a refusal).
 
 Every trajectory is a :class:`Trajectory`: per-joint piecewise polynomials
 (ascending coefficients in local time), with exact evaluation and peaks.
@@ -655,7 +657,7 @@ def _lower_bound(x0, x1, lim):
 
 
 def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 24, fine: int = 16,
-                bisections: int = 40, span: float = 1e3):
+                sections: int = 16, rounds: int = 11, span: float = 1e3):
     """Smallest synchronised feasible T per motion, vectorised over a batch.
 
     States (B, n) (or (n,)); limits (n,) or one set per motion (B, n);
@@ -663,7 +665,11 @@ def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 24, fi
     no T up to ``span`` times the characteristic time is feasible (T is then NaN).
     T is exactly 0 where the goal state equals the start state. The scan runs
     in decades of ``grid`` geometric points from a lower bound upwards, only
-    for the motions still without a feasible T.
+    for the motions still without a feasible T; a dip of the worst margin
+    between grid points is searched for a feasible window; the first
+    feasible step is rescanned finely and its boundary found by k-section
+    (``sections`` points per round: few, wide numpy calls rather than many
+    narrow ones).
     """
     x0 = State(*(np.atleast_2d(np.asarray(x, dtype=float)) for x in x0))
     x1 = State(*(np.atleast_2d(np.asarray(x, dtype=float)) for x in x1))
@@ -725,10 +731,14 @@ def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 24, fi
         cols = np.arange(idx.size)
         bi = np.where(ff.any(axis=0), Tf[kf, cols], bi)
         ai = np.where(kf > 0, Tf[np.maximum(kf - 1, 0), cols], ai)
-        for _ in range(bisections):
-            mid = np.sqrt(ai * bi)
-            fm = margins(mid[None, :], idx)[0] <= LIMIT_RTOL
-            ai, bi = np.where(fm, ai, mid), np.where(fm, mid, bi)
+        # k-section of the boundary (a infeasible, b feasible): `sections` points per round, few rounds.
+        for _ in range(rounds):
+            Tk = ai * (bi / ai) ** (np.arange(1, sections)[:, None] / sections)
+            fk = margins(Tk, idx) <= LIMIT_RTOL
+            has = fk.any(axis=0)
+            kk = np.argmax(fk, axis=0)
+            bi = np.where(has, Tk[kk, cols], bi)
+            ai = np.where(kk > 0, Tk[np.maximum(kk - 1, 0), cols], np.where(has, ai, Tk[-1, cols]))
         b[idx] = bi
     T = np.where(ok, b, np.nan)
     idx = np.flatnonzero(ok)
@@ -738,8 +748,8 @@ def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 24, fi
     return T, ok | same
 
 
-def _refine_dip(margins, Tg, marg, k, depth=0.3, iterations=40):
-    """First local minimum of the margin before grid index ``k`` (per column), minimised by golden section.
+def _refine_dip(margins, Tg, marg, k, depth=0.3, points=33, rounds=3):
+    """First local minimum of the margin before grid index ``k`` (per column), minimised by zooming grids.
 
     Returns (grid index of the dip, a feasible T inside it or NaN). The dip's
     left neighbour is infeasible (it lies before the first feasible grid point).
@@ -756,24 +766,17 @@ def _refine_dip(margins, Tg, marg, k, depth=0.3, iterations=40):
     if sub.size == 0:
         return gd, out
     lo, hi = np.log(Tg[gd[sub] - 1, sub]), np.log(Tg[gd[sub] + 1, sub])
-    phi = (np.sqrt(5.0) - 1) / 2
-    x1, x2 = hi - phi * (hi - lo), lo + phi * (hi - lo)
-    f = margins(np.exp(np.stack([x1, x2])), sub)
-    f1, f2 = f[0], f[1]
-    best_T = np.where(f1 <= f2, np.exp(x1), np.exp(x2))
-    best_f = np.minimum(f1, f2)
-    for _ in range(iterations):
-        left = f1 <= f2  # minimum in [lo, x2]
-        hi = np.where(left, x2, hi)
-        lo = np.where(left, lo, x1)
-        x1n = np.where(left, hi - phi * (hi - lo), x2)
-        x2n = np.where(left, x1, lo + phi * (hi - lo))
-        xe = np.where(left, x1n, x2n)
-        fe = margins(np.exp(xe)[None, :], sub)[0]
-        f1, f2 = np.where(left, fe, f2), np.where(left, f1, fe)
-        x1, x2 = x1n, x2n
-        take = fe < best_f
-        best_T, best_f = np.where(take, np.exp(xe), best_T), np.minimum(fe, best_f)
+    best_T = np.exp(lo)
+    best_f = np.full(sub.size, np.inf)
+    cols = np.arange(sub.size)
+    for _ in range(rounds):  # zoom on the lowest point of a dense sub-grid
+        x = lo + (hi - lo) * np.linspace(0.0, 1.0, points)[:, None]
+        f = margins(np.exp(x), sub)
+        i = np.argmin(f, axis=0)
+        take = f[i, cols] < best_f
+        best_T, best_f = np.where(take, np.exp(x[i, cols]), best_T), np.minimum(best_f, f[i, cols])
+        step = (hi - lo) / (points - 1)
+        lo, hi = x[i, cols] - step, x[i, cols] + step
     out[sub] = np.where(best_f <= LIMIT_RTOL, best_T, np.nan)
     # a column whose dip did not reach feasibility: try its next dip (the caller loops)
     marg[gd[sub[~(best_f <= LIMIT_RTOL)]], sub[~(best_f <= LIMIT_RTOL)]] = np.inf
