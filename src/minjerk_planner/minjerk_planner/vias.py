@@ -303,7 +303,8 @@ def minmax_jerk_lp(vias, times, start: State | None = None, goal: State | None =
                    intervals: int = 400) -> Trajectory:
     """Min of max |jerk| per joint through ``vias`` at ``times``: piecewise-constant jerk LP (HiGHS).
 
-    The grid has about ``intervals`` equal-ish steps, every via time a node.
+    The grid has about ``intervals`` equal-ish steps, every via time a node;
+    the returned trajectory's knots are all the grid nodes.
     """
     P = _check_vias(vias)
     t = np.asarray(times, dtype=float).reshape(-1) - float(times[0])
@@ -353,7 +354,9 @@ def minmax_jerk_lp(vias, times, start: State | None = None, goal: State | None =
         coeffs[:, i, :4] = np.stack([q, v, a / 2, u / 6], axis=-1)
         q, v, a = q + v * dt[i] + a * dt[i] ** 2 / 2 + u * dt[i] ** 3 / 6, v + a * dt[i] + u * dt[i] ** 2 / 2, a + u * dt[i]
     breaks = np.broadcast_to(grid, (n, N + 1)).copy()
-    return Trajectory(MINMAX_JERK, breaks, coeffs, t.copy())
+    # Every grid node is a knot: the jerk switches there (a sampler that keeps them reproduces the
+    # piecewise cubic exactly under quintic Hermite interpolation).
+    return Trajectory(MINMAX_JERK, breaks, coeffs, grid.copy())
 
 
 def plan_minmax_jerk(vias, lim: Limits, intervals: int = 400, duration: float | None = None) -> ViaPlan:
@@ -370,7 +373,7 @@ def plan_minmax_jerk(vias, lim: Limits, intervals: int = 400, duration: float | 
     traj = Trajectory(MINMAX_JERK, unit.breaks * T,
                       unit.coeffs * T ** -np.arange(DEG + 1), unit.knots * T)
     pk = _check_limits(traj, lim, "minmax_jerk trajectory")
-    return ViaPlan(traj, traj.knots.copy(), traj.duration, pk)
+    return ViaPlan(traj, times * T, traj.duration, pk)
 
 
 def plan(kind: str, vias, lim: Limits, start: State | None = None, goal: State | None = None,
