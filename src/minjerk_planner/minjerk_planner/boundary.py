@@ -140,8 +140,8 @@ def _cbrt_c(z):
     return np.where(z == 0, 0.0, np.abs(z) ** (1.0 / 3.0) * np.exp(1j * np.angle(z) / 3.0))
 
 
-def _cubic_roots(c):
-    """The three complex roots of ascending ``c`` (..., 4), c[..., 3] != 0 (Cardano, then Newton)."""
+def _cubic_roots(c, polish: int = 0):
+    """The three complex roots of ascending ``c`` (..., 4), c[..., 3] != 0 (Cardano; ``polish`` Newton steps)."""
     a, b, cc = (c[..., k] / c[..., 3] for k in (2, 1, 0))
     p = b - a * a / 3.0
     q = 2 * a**3 / 27.0 - a * b / 3.0 + cc
@@ -152,18 +152,19 @@ def _cubic_roots(c):
     us = u[..., None] * np.array([1.0, omega, omega**2])
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(us != 0, us - p[..., None] / (3.0 * np.where(us != 0, us, 1.0)), 0.0)
-    return _polish_roots(c, t - a[..., None] / 3.0)
+    r = t - a[..., None] / 3.0
+    return _polish_roots(c, r, polish) if polish else r
 
 
-def _quartic_roots(c):
-    """The four complex roots of ascending ``c`` (..., 5), c[..., 4] != 0 (Ferrari, then Newton)."""
+def _quartic_roots(c, polish: int = 0):
+    """The four complex roots of ascending ``c`` (..., 5), c[..., 4] != 0 (Ferrari; ``polish`` Newton steps)."""
     b, cc, d, e = (c[..., k] / c[..., 4] for k in (3, 2, 1, 0))
     p = cc - 3 * b * b / 8.0
     q = d - b * cc / 2.0 + b**3 / 8.0
     r = e - b * d / 4.0 + b * b * cc / 16.0 - 3 * b**4 / 256.0
     # Resolvent cubic 8 m^3 + 8 p m^2 + (2 p^2 - 8 r) m - q^2 = 0: take its root of largest modulus.
     res = np.stack([-q * q, 2 * p * p - 8 * r, 8 * p, np.full_like(p, 8.0)], axis=-1)
-    ms = _cubic_roots(res)
+    ms = _cubic_roots(res, 1)
     m = np.take_along_axis(ms, np.argmax(np.abs(ms), axis=-1)[..., None], -1)[..., 0]
     s2m = np.sqrt(2 * m)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -173,16 +174,18 @@ def _quartic_roots(c):
         disc = np.sqrt(-(2 * p + 2 * m + s1 * 2 * qq))
         for s2 in (1.0, -1.0):
             roots.append((s1 * s2m + s2 * disc) / 2.0)
-    y = np.stack(roots, axis=-1)
-    return _polish_roots(c, y - b[..., None] / 4.0, iterations=3)
+    y = np.stack(roots, axis=-1) - b[..., None] / 4.0
+    return _polish_roots(c, y, polish) if polish else y
 
 
 def _unit_roots(c):
     """Real parts of the roots of ascending ``c`` (..., D+1), clipped to [0, 1]; NaN pads.
 
     Grouped by effective degree (leading coefficients below 1e-13 of the
-    largest are dropped), each group solved in closed form (polished by
-    Newton). Real parts of complex roots are kept: they are points in [0, 1]
+    largest are dropped), each group solved in closed form. The roots are
+    critical points where the caller evaluates the polynomial, so an error
+    delta in a root changes the value found by O(delta^2) only: no polishing.
+    Real parts of complex roots are kept: they are points in [0, 1]
     where the caller evaluates the polynomial, which can only raise a maximum
     towards the true one, and a near-double root is never lost to a tiny
     imaginary part.
@@ -438,7 +441,7 @@ def _minmax_unit(c):
     zero = scale <= 1e-300
     s = np.where(zero, 1.0, scale)
     cn = c / s[..., None]
-    roots = _quartic_roots(_minmax_quartic(cn[..., 0], cn[..., 1], cn[..., 2]))
+    roots = _quartic_roots(_minmax_quartic(cn[..., 0], cn[..., 1], cn[..., 2]), polish=2)
     m = np.real(roots)  # (..., 4) candidates
     dq, dv, da = (cn[..., k, None] for k in range(3))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -656,8 +659,8 @@ def _lower_bound(x0, x1, lim):
     return np.max(np.stack(np.broadcast_arrays(*parts)), axis=(0, -1))
 
 
-def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 24, fine: int = 16,
-                sections: int = 16, rounds: int = 11, span: float = 1e3):
+def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 16, fine: int = 16,
+                span: float = 1e3):
     """Smallest synchronised feasible T per motion, vectorised over a batch.
 
     States (B, n) (or (n,)); limits (n,) or one set per motion (B, n);
@@ -668,8 +671,8 @@ def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 24, fi
     for the motions still without a feasible T; a dip of the worst margin
     between grid points is searched for a feasible window; the first
     feasible step is rescanned finely and its boundary found by k-section
-    (``sections`` points per round: few, wide numpy calls rather than many
-    narrow ones).
+    (16 points per round for a few motions: few, wide numpy calls; bisection
+    for many).
     """
     x0 = State(*(np.atleast_2d(np.asarray(x, dtype=float)) for x in x0))
     x1 = State(*(np.atleast_2d(np.asarray(x, dtype=float)) for x in x1))
@@ -731,8 +734,10 @@ def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 24, fi
         cols = np.arange(idx.size)
         bi = np.where(ff.any(axis=0), Tf[kf, cols], bi)
         ai = np.where(kf > 0, Tf[np.maximum(kf - 1, 0), cols], ai)
-        # k-section of the boundary (a infeasible, b feasible): `sections` points per round, few rounds.
-        for _ in range(rounds):
+        # k-section of the boundary (a infeasible, b feasible): for a few motions 16 points per round
+        # (few numpy calls), for many plain bisection (fewest evaluations).
+        sections = 16 if idx.size <= 8 else 2
+        for _ in range(int(np.ceil(44 / np.log2(sections)))):
             Tk = ai * (bi / ai) ** (np.arange(1, sections)[:, None] / sections)
             fk = margins(Tk, idx) <= LIMIT_RTOL
             has = fk.any(axis=0)
