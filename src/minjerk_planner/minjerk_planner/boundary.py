@@ -827,8 +827,10 @@ def plan(kind: str, x0: State, x1: State, lim: Limits, duration: float | None = 
     check_state("goal", x1, lim)
     if duration is None or duration == 0:
         T = t_min(kind, x0, x1, lim)
-        if T == 0.0:
-            return Trajectory(kind, np.zeros((len(x0.q), 2)), np.zeros((len(x0.q), 1, DEG + 1)), np.zeros(1))
+        if T == 0.0:  # already in the goal state: a zero-length trajectory holding it
+            c = np.zeros((len(x0.q), 1, DEG + 1))
+            c[:, 0, :3] = np.stack([x0.q, x0.qd, np.asarray(x0.qdd) / 2], axis=-1)
+            return Trajectory(kind, np.zeros((len(x0.q), 2)), c, np.zeros(1))
     else:
         T = float(duration)
         if not np.isfinite(T) or T <= 0:

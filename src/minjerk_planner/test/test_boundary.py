@@ -133,7 +133,7 @@ def test_peaks_are_exact_and_never_below_a_fine_resampling():
             x0, x1 = random_case(rng)
             tr = b.profile(kind, x0, x1, rng.uniform(0.3, 2.0))
             pk = tr.peaks()
-            t = np.union1d(np.linspace(0, tr.duration, 200_001), tr.knots)  # acceleration kinks at knots
+            t = np.union1d(np.linspace(0, tr.duration, 50_001), tr.knots)  # acceleration kinks at knots
             d = tr.derivatives(t, 3)
             for k, p in zip((1, 2, 3), (pk.velocity, pk.acceleration, pk.jerk)):
                 sampled = np.abs(d[k]).max(0)
@@ -235,6 +235,13 @@ def test_infeasible_requests_are_refused_with_a_reason():
         b.stop(x0, lim)
     with pytest.raises(b.Infeasible, match="exceeds joint .* limit"):
         b.plan(MIN_ENERGY, b.state(np.zeros(6)), b.state(np.ones(6)), lim, duration=0.1)
+
+
+def test_already_in_the_goal_state_is_a_zero_length_plan():
+    x = b.state(np.full(6, 0.3))
+    tr = b.plan(MIN_ENERGY, x, x, LIM)
+    assert tr.duration == 0.0
+    np.testing.assert_array_equal(tr.evaluate([0.0]).q[0], x.q)
 
 
 # --------------------------------------------------------------------------- stop

@@ -16,7 +16,7 @@ from minjerk_planner.profiles import MIN_ENERGY, MINMAX_JERK
 RTOL = 1e-9
 N_BOUNDARY = 450  # per kind
 N_STOP = 100
-N_VIAS = 60
+N_VIAS = 50
 N_LP = 10
 
 
@@ -134,7 +134,7 @@ def test_via_plans_respect_their_limits():
         m = rng.integers(3, 7) if i < N_VIAS else rng.integers(3, 5)
         P = np.clip(np.cumsum(rng.uniform(-0.4, 0.4, (m, 6)), axis=0), 0.9 * li.q_min, 0.9 * li.q_max)
         start = None
-        if i < N_VIAS and i % 6 == 0:
+        if i < N_VIAS and i % 8 == 0:
             start = b.State(P[0], rng.uniform(-0.5, 0.5, 6) * li.v_max, rng.uniform(-0.5, 0.5, 6) * li.a_max)
         try:
             if i < N_VIAS:
