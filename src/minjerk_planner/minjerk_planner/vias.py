@@ -230,7 +230,8 @@ def _validate_ends(P, lim, start, goal):
     for name, x, q in (("start", start, P[0]), ("goal", goal, P[-1])):
         if x is not None:
             if not np.allclose(x.q, q, atol=1e-12, rtol=0):
-                raise ValueError(f"the {name} state's position must be the {'first' if name == 'start' else 'last'} via")
+                which = "first" if name == "start" else "last"
+                raise ValueError(f"the {name} state's position must be the {which} via")
             boundary.check_state(name, State(np.asarray(x.q, float).reshape(n), x.qd, x.qdd), lim)
 
 
@@ -265,7 +266,10 @@ def plan_min_energy(vias, lim: Limits, start: State | None = None, goal: State |
         return ViaPlan(traj, traj.knots.copy(), traj.duration, pk)
     # Moving ends: optimise the distribution at a first total, then search the shortest feasible total.
     r_rest = optimal_ratios(P, lim)
-    T0 = float(duration) if duration else _scale_to_limits(min_energy_spline(P, np.r_[0.0, np.cumsum(r_rest)]).peaks(), lim)
+    if duration:
+        T0 = float(duration)
+    else:
+        T0 = _scale_to_limits(min_energy_spline(P, np.r_[0.0, np.cumsum(r_rest)]).peaks(), lim)
     r = optimal_ratios(P, lim, start, goal, total=T0)
     if duration:
         traj = min_energy_spline(P, np.r_[0.0, np.cumsum(r)] * float(duration), start, goal)
@@ -352,7 +356,8 @@ def minmax_jerk_lp(vias, times, start: State | None = None, goal: State | None =
     for i in range(N):  # the LP grid (hundreds of steps), once per plan
         u = U[:, i]
         coeffs[:, i, :4] = np.stack([q, v, a / 2, u / 6], axis=-1)
-        q, v, a = q + v * dt[i] + a * dt[i] ** 2 / 2 + u * dt[i] ** 3 / 6, v + a * dt[i] + u * dt[i] ** 2 / 2, a + u * dt[i]
+        h = dt[i]
+        q, v, a = q + v * h + a * h**2 / 2 + u * h**3 / 6, v + a * h + u * h**2 / 2, a + u * h
     breaks = np.broadcast_to(grid, (n, N + 1)).copy()
     # Every grid node is a knot: the jerk switches there (a sampler that keeps them reproduces the
     # piecewise cubic exactly under quintic Hermite interpolation).

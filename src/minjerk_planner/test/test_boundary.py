@@ -217,7 +217,7 @@ def test_joints_with_disjoint_feasible_windows_are_refused():
     x1 = b.state(x1.q + [0, 1.5, 0, 0, 0, 0])
     Ts = np.geomspace(0.05, 20, 4000)
     assert not feasible_on_grid(MIN_ENERGY, x0, x1, lim, Ts).any()
-    with pytest.raises(b.Infeasible, match="every joint is feasible alone, but their feasible durations do not overlap"):
+    with pytest.raises(b.Infeasible, match="every joint is feasible alone, but their feasible durations do not"):
         b.t_min(MIN_ENERGY, x0, x1, lim)
 
 
