@@ -816,8 +816,14 @@ def t_min(kind: str, x0: State, x1: State, lim: Limits, span: float = 1e3) -> fl
     check_state("goal", x1, lim)
     T, ok = t_min_batch(kind, x0, x1, lim, span=span)
     if not ok[0]:
+        why = _explain(kind, x0, x1, lim, span)
+        if lim.q_min is not None:
+            try:
+                stop(x0, lim)
+            except Infeasible as e:  # the usual root cause from a moving start
+                why += f"; the start state itself cannot come to rest in time ({e})"
         raise Infeasible(f"no {kind} duration up to {span:g} times the motion's time scale keeps every joint "
-                         f"within its limits: {_explain(kind, x0, x1, lim, span)}")
+                         f"within its limits: {why}")
     return float(T[0])
 
 

@@ -229,7 +229,7 @@ def test_infeasible_requests_are_refused_with_a_reason():
         b.plan(MINMAX_JERK, b.state(np.zeros(6)), b.state(np.ones(6), None, [0, 0, 0, 9, 0, 0]), lim)
     # 9 rad/s toward a position limit 0.5 rad away cannot stop in time (needs > v^2 / 2a = 3.4 rad).
     x0 = b.state([0, 2.0, 0, 0, 0, 0], [0, 9.0, 0, 0, 0, 0])
-    with pytest.raises(b.Infeasible, match="joint 2"):
+    with pytest.raises(b.Infeasible, match="joint 2 .*cannot come to rest in time .*joint 2 cannot stop inside"):
         b.plan(MIN_ENERGY, x0, b.state(np.zeros(6)), lim)
     with pytest.raises(b.Infeasible, match="cannot stop inside its position limits"):
         b.stop(x0, lim)
