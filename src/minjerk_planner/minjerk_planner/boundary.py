@@ -43,7 +43,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .profiles import MIN_ENERGY, MINMAX_JERK
+from .profiles import MIN_ENERGY, MINMAX_JERK, PEAK_COEFFICIENTS
 
 KINDS = (MINMAX_JERK, MIN_ENERGY)
 DEG = 5  # every piece is stored as a quintic (bang-bang pieces have zero top coefficients)
@@ -680,6 +680,7 @@ def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 16, fi
     x0 = State(*(np.broadcast_to(x, (B,) + x.shape[1:]) for x in x0))
     x1 = State(*(np.broadcast_to(x, (B,) + x.shape[1:]) for x in x1))
     same = np.all([np.all(a == b, axis=-1) for a, b in zip(x0, x1)], axis=0)
+    rest = np.all([np.all(x == 0, axis=-1) for x in (x0.qd, x0.qdd, x1.qd, x1.qdd)], axis=0) & ~same
     tau = _time_scale(x0, x1, lim)
     lo = np.where(same, 1.0, np.maximum(_lower_bound(x0, x1, lim), 1e-3 * tau))
     top = np.where(same, 1.0, span * tau)
@@ -694,7 +695,16 @@ def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 16, fi
 
     a = np.full(B, np.nan)
     b = np.full(B, np.nan)
-    found = same.copy()
+    if rest.any():
+        # Rest to rest: the paper's closed form plus the jerk term (peaks scale as S/T^k, the
+        # motion stays between q0 and q1, so position limits hold when the ends are inside).
+        cv, ca, cj, _ = PEAK_COEFFICIENTS[kind]
+        S = np.abs(x1.q[rest] - x0.q[rest])
+        lr = Limits(*(None if x is None else np.broadcast_to(x, (B, x0.q.shape[-1]))[rest] for x in lim))
+        Tr = np.max(np.maximum.reduce([cv * S / lr.v_max, np.sqrt(ca * S / lr.a_max), np.cbrt(cj * S / lr.j_max)]),
+                    axis=-1) * (1 + 1e-15)
+        a[rest] = b[rest] = Tr
+    found = same | rest
     start = lo.copy()
     s = np.linspace(0.0, 1.0, grid + 1)[:, None]
     while True:
@@ -724,7 +734,7 @@ def t_min_batch(kind: str, x0: State, x1: State, lim: Limits, grid: int = 16, fi
         found[idx[hit]] = True
         start[idx] = stop_
     ok = found & ~same
-    idx = np.flatnonzero(ok & (b > a))
+    idx = np.flatnonzero(ok & ~rest & (b > a))
     if idx.size:
         # Rescan the first feasible step finely (a narrow window may open inside it), then bisect.
         ai, bi = a[idx], b[idx]
