@@ -909,11 +909,11 @@ def stop(x0: State, lim: Limits) -> Trajectory:
         qq, vq, aq = qq + vq * h + aq * h**2 / 2 + u * h**3 / 6, vq + aq * h + u * h**2 / 2, aq + u * h
     traj = Trajectory("stop", breaks, coeffs, np.unique(breaks))
     if lim.q_min is not None:
-        pk = traj.peaks()
-        out = np.flatnonzero((pk.q_low < lim.q_min) | (pk.q_high > lim.q_max))
+        lo, hi = _piece_range(coeffs, np.diff(breaks, axis=-1))  # position only: the brake is within v/a/j
+        lo, hi = lo.min(-1), hi.max(-1)
+        out = np.flatnonzero((lo < lim.q_min) | (hi > lim.q_max))
         if out.size:
             i = out[0]
             raise Infeasible(f"joint {i + 1} cannot stop inside its position limits [{lim.q_min[i]:.6g}, "
-                             f"{lim.q_max[i]:.6g}]: the shortest stop reaches "
-                             f"[{pk.q_low[i]:.6g}, {pk.q_high[i]:.6g}]")
+                             f"{lim.q_max[i]:.6g}]: the shortest stop reaches [{lo[i]:.6g}, {hi[i]:.6g}]")
     return traj
