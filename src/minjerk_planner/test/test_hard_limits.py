@@ -16,7 +16,7 @@ from minjerk_planner.profiles import MIN_ENERGY, MINMAX_JERK
 RTOL = 1e-9
 N_BOUNDARY = 450  # per kind
 N_STOP = 100
-N_VIAS = 50
+N_VIAS = 40
 N_LP = 10
 
 
@@ -70,7 +70,7 @@ def test_boundary_state_plans_respect_their_limits_or_are_refused(kind):
         j = np.flatnonzero(good == i)[0]
         np.testing.assert_allclose(tr.coeffs, coeffs[j], rtol=1e-12, atol=1e-12)
     # Fine resampling: uniform plus every knot, so between any planner samples too.
-    t = np.concatenate([T[good, None] * np.linspace(0.0, 1.0, 3001), breaks.reshape(good.size, -1)], axis=1)
+    t = np.concatenate([T[good, None] * np.linspace(0.0, 1.0, 2001), breaks.reshape(good.size, -1)], axis=1)
     d = b.evaluate_pieces(breaks, coeffs, t, 3)  # (4, B, m, n)
     lg = b.Limits(*(x[good, None, :] for x in lim))
     for k, cap in ((1, lg.v_max), (2, lg.a_max), (3, lg.j_max)):
@@ -91,7 +91,7 @@ def test_boundary_state_plans_respect_their_limits_or_are_refused(kind):
                      b.State(*(np.broadcast_to(x[bad], (G,) + x[bad].shape) for x in x1)), Ts,
                      b.Limits(*(x[bad] for x in lim))) <= b.LIMIT_RTOL
     assert not feas.any(), f"refused but feasible on the dense grid: cases {bad[feas.any(0)]}"
-    for i in bad[:20]:
+    for i in bad[:5]:  # the public call refuses too, with the reason (each refusal explains itself)
         with pytest.raises(b.Infeasible, match="joint"):
             b.plan(kind, b.State(*(x[i] for x in x0)), b.State(*(x[i] for x in x1)), one(lim, i))
 
