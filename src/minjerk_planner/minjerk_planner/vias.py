@@ -24,7 +24,9 @@ opposite of the paper's aim. Given a total duration instead, the same
 distribution is used (it is optimal at every total) and the limits are
 checked. With moving end states scaling is no longer exact: the distribution
 is optimised at the requested (or a first estimate of the) total and the
-shortest feasible total for it is searched like :func:`boundary.t_min`.
+shortest feasible total for it is found by a geometric scan upwards (12 per
+decade, from a tenth of the rest-to-rest estimate) and bisection; feasibility
+is again checked with the exact peaks.
 
 ``minmax_jerk``: the minimum of max |jerk| through the vias at given times is
 a linear program over piecewise-constant jerk on a grid that has every via
