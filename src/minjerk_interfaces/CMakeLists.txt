@@ -11,6 +11,8 @@ find_package(action_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/PlanMotion.srv"
   "srv/Reset.srv"
+  "srv/TimeParameterize.srv"
+  "srv/DesiredState.srv"
   "msg/TrackingError.msg"
   "msg/MotionSummary.msg"
   "msg/JointTolerance.msg"

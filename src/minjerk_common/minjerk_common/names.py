@@ -25,6 +25,7 @@ SIM_RELEASE = f"/{SIM_NODE}/release"
 
 EXECUTE_TRAJECTORY = f"/{CONTROLLER_NODE}/execute_trajectory"
 CONTROLLER_TRAJECTORY = f"/{CONTROLLER_NODE}/joint_trajectory"
+DESIRED_STATE = f"/{CONTROLLER_NODE}/desired_state"
 TRACKING_ERROR = f"/{CONTROLLER_NODE}/tracking_error"
 MOTION_SUMMARY = f"/{CONTROLLER_NODE}/motion_summary"
 
