@@ -177,8 +177,17 @@ def _reach_geometry(pw, table):
     return r2, D2, K
 
 
-def ikine_all(T, table, q_ref=None):
-    """All 8 closed-form solutions of the poses ``T`` ``(..., 4, 4)``.
+def configuration_number(configuration) -> int:
+    """Index into CONFIGURATIONS of a configuration string (any form parse_configuration takes) or index."""
+    if isinstance(configuration, (int, np.integer)) and not isinstance(configuration, bool):
+        if not 0 <= configuration < len(CONFIGURATIONS):
+            raise ValueError(f"configuration index must be in 0..{len(CONFIGURATIONS) - 1}, got {int(configuration)}")
+        return int(configuration)
+    return CONFIGURATIONS.index(parse_configuration(configuration))
+
+
+def ikine_all(T, table, q_ref=None, configuration=None):
+    """All 8 closed-form solutions of the poses ``T`` ``(..., 4, 4)``, or one.
 
     Returns ``q`` ``(..., 8, 6)`` (principal angles, CONFIGURATIONS order, NaN
     where unreachable) and ``reachable`` ``(..., 8)`` (geometric reach only;
@@ -186,8 +195,21 @@ def ikine_all(T, table, q_ref=None):
     a rigid transform (not checked here; ``ikine`` checks). At the wrist
     singularity (|sin q5| < WRIST_SINGULAR_EPS) q4 is set to ``q_ref[..., 3]``
     (0 if None) for noflip, that plus pi for flip, and q6 takes the rest.
+
+    With ``configuration`` (a string or an index into CONFIGURATIONS) only that
+    solution is computed (the same arithmetic, one eighth of the work and
+    memory): ``q`` ``(..., 6)``, ``reachable`` ``(...)``.
     """
     _check_table(table)
+    if configuration is not None:
+        i = configuration_number(configuration)
+        q, reach = _ikine(T, table, q_ref, _ARM[i:i + 1], _ELBOW[i:i + 1], _FLIP[i:i + 1])
+        return q[..., 0, :], reach[..., 0]
+    return _ikine(T, table, q_ref, _ARM, _ELBOW, _FLIP)
+
+
+def _ikine(T, table, q_ref, _ARM, _ELBOW, _FLIP):
+    # The closed form for the configurations whose signs are given (arrays over the last axis).
     a2, a3, d3, d4 = table.a[1], table.a[2], table.d[2], table.d[3]
     rho2 = a3**2 + d4**2
     pw, R = _wrist_centre(T, table)
@@ -254,8 +276,18 @@ def wrap_to_limits(q, table, q_ref=None, tol=1e-9):
     return np.where(ok, best, q), ok
 
 
-def _deg(x):
-    return f"{np.rad2deg(x):.1f}"
+def beyond_limit_text(x, lo, hi, unit="deg") -> str:
+    """``x`` and its limits ``[lo, hi]`` (rad) in degrees, with enough digits that ``x``
+    visibly lies outside them (1e-6 rad beyond a limit does not print as the limit)."""
+    xd, lod, hid = (float(np.rad2deg(v)) for v in (x, lo, hi))
+    for digits in range(1, 13):
+        xs, los, his = (round(v, digits) for v in (xd, lod, hid))
+        if xs < los or xs > his:
+            break
+    limits = f"[{np.rad2deg(lo):.0f}, {np.rad2deg(hi):.0f}]"
+    if round(lod) != lod or round(hid) != hid:  # limits that are not whole degrees
+        limits = f"[{lod:.{digits}f}, {hid:.{digits}f}]"
+    return f"{xd:.{digits}f} {unit}, limit {limits}"
 
 
 def _limit_report(q, ok, table) -> str:
@@ -264,8 +296,8 @@ def _limit_report(q, ok, table) -> str:
     for j in np.flatnonzero(~ok):
         c = _candidates(q[j])
         gap = np.maximum(table.q_min[j] - c, c - table.q_max[j])
-        parts.append(f"joint {j + 1} = {_deg(c[np.argmin(gap)])} deg, limit "
-                     f"[{np.rad2deg(table.q_min[j]):.0f}, {np.rad2deg(table.q_max[j]):.0f}]")
+        parts.append(f"joint {j + 1} = "
+                     + beyond_limit_text(c[np.argmin(gap)], table.q_min[j], table.q_max[j]))
     return ", ".join(parts)
 
 
@@ -354,19 +386,28 @@ def ikine_path(Ts, table, configuration, q_start, check_singular=True, singular_
     Ts = np.asarray(Ts, dtype=float)
     q_start = np.asarray(q_start, dtype=float).reshape(6)
     where = where or (lambda k: f"path point {k}")
-    q_all, reach = ikine_all(Ts, table, q_ref=q_start)
-    if not reach[:, i].all():
-        k = int(np.argmin(reach[:, i]))
+    q_one, reach = ikine_all(Ts, table, q_ref=q_start, configuration=i)
+    if not reach.all():
+        k = int(np.argmin(reach))
         raise IKError(f"at {where(k)}: {reach_message(Ts[k], table, 'the pose')}")
     # Unwrap: per-step differences taken modulo 2 pi, accumulated from q_start.
-    steps = wrap_angle(np.diff(np.vstack([q_start, q_all[:, i]]), axis=0))
+    steps = wrap_angle(np.diff(np.vstack([q_start, q_one]), axis=0))
     q = q_start + np.cumsum(steps, axis=0)
+    check_path_joints(q, table, conf, where, check_singular, singular_tol)
+    return q
+
+
+def check_path_joints(q, table, configuration, where=None, check_singular=True, singular_tol=SINGULAR_TOL):
+    """Raise IKError naming the first point of the path ``q`` ``(m, 6)`` (in ``configuration``)
+    whose singularity margins drop below ``singular_tol`` or that leaves the joint limits."""
+    conf = configuration
+    where = where or (lambda k: f"path point {k}")
     # Singularity first: crossing one in a fixed configuration also shows as a limit jump.
     if check_singular:
         m = singularity_margins(q, table)
         low = m < singular_tol
         if low.any():
-            k, s = np.argwhere(low)[0]
+            k, s = (int(v) for v in np.argwhere(low)[0])
             what = ("shoulder singularity: wrist centre {:.4f} m from the plane of the joint-1 and "
                     "joint-2 axes",
                     "elbow singularity: arm stretched/folded, margin {:.2g}",
@@ -379,9 +420,7 @@ def ikine_path(Ts, table, configuration, q_start, check_singular=True, singular_
         ok = (q[k] >= table.q_min - 1e-9) & (q[k] <= table.q_max + 1e-9)
         bad = np.flatnonzero(~ok)
         raise IKError(f"at {where(k)}: configuration {conf} leaves the joint limits: " + ", ".join(
-            f"joint {j + 1} = {_deg(q[k, j])} deg, limit [{np.rad2deg(table.q_min[j]):.0f}, "
-            f"{np.rad2deg(table.q_max[j]):.0f}]" for j in bad))
-    return q
+            f"joint {j + 1} = {beyond_limit_text(q[k, j], table.q_min[j], table.q_max[j])}" for j in bad))
 
 
 def pose_from_pnoa(p, n, o, a, tol=1e-6) -> np.ndarray:

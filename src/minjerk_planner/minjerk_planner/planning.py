@@ -4,6 +4,21 @@ thin shells over :func:`plan`.
 
 Every way a request can be wrong raises :class:`PlanningError` with a message
 that says what was wrong and why; nothing else is raised for bad input.
+
+Resource budget: a request may ask for at most ``MAX_SAMPLES`` samples (one
+more is refused with the cap in the message). Work is done in chunks of at
+most ``trajectory.CHUNK`` / ``path.CHUNK`` points (and only the one IK
+configuration in use is solved), so the working memory beyond the returned
+arrays (5 arrays of ``(samples, 6)`` float64 and the times) stays bounded;
+bench/README.md has the measured peak memory of the largest allowed request.
+
+Sample times (``sample_times``): ``N = ceil(T / dt - SAMPLE_EPS) + 1`` samples
+(at least 2 for T > 0: t = 0 and t = T are always there), ``t_k = k dt`` and
+the last exactly at ``T`` (so the last interval lies in
+``[SAMPLE_EPS dt, (1 + SAMPLE_EPS) dt)``). ``minmax_jerk`` adds its switch
+times T/4 and 3T/4 (``with_breakpoints``): a sample closer than
+``SAMPLE_EPS dt`` to one is moved onto it, else the switch is inserted. The
+count depends only on T, dt and the kind.
 """
 from __future__ import annotations
 
@@ -13,11 +28,17 @@ import numpy as np
 
 from . import cartesian, kinematics, profiles, timing
 from .cartesian import CARTESIAN_KINDS
+from .path import CartesianPath
 from .profiles import JOINT_KINDS
+from .trajectory import ProfileTrajectory, RestTrajectory
 
 KINDS = JOINT_KINDS + CARTESIAN_KINDS
-# A trajectory this long is a mistake (a sample period in ms instead of s, say).
-MAX_SAMPLES = 2_000_000
+# The cap on samples per request: 200 s at 1 kHz. Beyond it a request is more likely a
+# mistake (a sample period in ms instead of s) than a motion, and its memory and time
+# (in the planner and in every node that handles the message) grow with it.
+MAX_SAMPLES = 200_000
+# Sample-count rule tolerance, in sample periods (see the module docstring).
+SAMPLE_EPS = 1e-3
 
 
 class PlanningError(ValueError):
@@ -54,6 +75,8 @@ class MotionPlan:
     peak_jerk: np.ndarray
     configuration: str
     message: str = field(default="")
+    # What defines the motion: at_time(t), peaks(), jerk_energy() (trajectory.py).
+    trajectory: object = field(default=None, repr=False)
 
 
 def goal_pose_of(p, n, o, a, names=("p", "n", "o", "a")):
@@ -77,7 +100,7 @@ def _vector(name: str, value, n: int) -> np.ndarray:
     if v.shape != (n,):
         raise PlanningError(f"{name} must have {n} values, got {v.size}")
     if not np.all(np.isfinite(v)):
-        bad = [i + 1 for i in np.flatnonzero(~np.isfinite(v))]
+        bad = [int(i) + 1 for i in np.flatnonzero(~np.isfinite(v))]
         raise PlanningError(f"{name} has non-finite values (NaN or inf) at element(s) {bad}")
     return v
 
@@ -85,31 +108,43 @@ def _vector(name: str, value, n: int) -> np.ndarray:
 def _check_limits(name: str, q: np.ndarray, table) -> None:
     out = np.flatnonzero((q < table.q_min - 1e-12) | (q > table.q_max + 1e-12))
     if out.size:
-        i = out[0]
-        raise PlanningError(
-            f"{name}: joint {i + 1} = {np.rad2deg(q[i]):.2f} deg is outside its limits "
-            f"[{np.rad2deg(table.q_min[i]):.0f}, {np.rad2deg(table.q_max[i]):.0f}] deg"
-        )
+        i = int(out[0])
+        text = kinematics.beyond_limit_text(q[i], table.q_min[i], table.q_max[i])
+        raise PlanningError(f"{name}: joint {i + 1} = {text} deg: outside its limits")
+
+
+def sample_count(duration: float, dt: float) -> int:
+    """Samples of ``sample_times(duration, dt)``: ``ceil(T / dt - SAMPLE_EPS) + 1``, at least 2 (1 if T = 0)."""
+    if duration == 0.0:
+        return 1
+    return max(int(np.ceil(duration / dt - SAMPLE_EPS)), 1) + 1
 
 
 def sample_times(duration: float, dt: float) -> np.ndarray:
-    """0, dt, 2 dt, ... and exactly ``duration`` last (a shorter final step if needed)."""
-    if duration == 0.0:
-        return np.zeros(1)
-    m = int(np.ceil(duration / dt - 1e-9))
-    t = np.arange(m + 1, dtype=float) * dt
+    """0, dt, 2 dt, ... and exactly ``duration`` last (see the module docstring for the count)."""
+    m = sample_count(duration, dt)
+    t = np.arange(m, dtype=float) * dt
     t[-1] = duration
     return t
 
 
-def with_breakpoints(t: np.ndarray, breaks: np.ndarray, tol: float = 1e-9) -> np.ndarray:
-    """Add the profile's switch times to the samples.
+def with_breakpoints(t: np.ndarray, breaks, dt: float) -> np.ndarray:
+    """The samples ``t`` with the profile's switch times ``breaks`` as samples.
 
     Between its switches the bang-bang jerk profile is one cubic, so a quintic
     Hermite interpolation of (q, q', q'') between samples (as the controller
     does) reproduces it exactly at any sample period once the switches are knots.
+    An interior sample within ``SAMPLE_EPS dt`` of a switch is moved onto it
+    (no near-duplicate knots); otherwise the switch is inserted.
     """
-    missing = [b for b in breaks if np.min(np.abs(t - b)) > tol]
+    t = t.copy()
+    missing = []
+    for b in breaks:
+        k = int(np.argmin(np.abs(t - b)))
+        if 0 < k < t.size - 1 and abs(t[k] - b) <= SAMPLE_EPS * dt:
+            t[k] = b
+        elif t[k] != b:
+            missing.append(b)
     return np.sort(np.concatenate([t, missing])) if missing else t
 
 
@@ -180,19 +215,28 @@ def _plan_joint(kind, q0, qf, duration, dt, table, configuration) -> MotionPlan:
     tmin_j = timing.t_min_per_joint(kind, S, table.v_max, table.a_max)
     tmin = float(tmin_j.max())
     T = _duration(duration, tmin)
+    breaks = (0.25, 0.75) if kind == profiles.MINMAX_JERK else ()
     check_sample_count(T, dt)
     t = sample_times(T, dt)
     if T == 0.0:
-        z = np.zeros((1, table.n))
-        return MotionPlan(kind, table.joint_names, t, q0[None, :].copy(), z, z.copy(), z.copy(), 0.0, 0.0,
-                          tmin_j, z[0], z[0], z[0], configuration, "already at the goal: nothing to do")
-    if kind == profiles.MINMAX_JERK:
-        t = with_breakpoints(t, T * np.array([0.25, 0.75]))
-    r = profiles.evaluate(kind, S, T, t)
-    pk = profiles.peaks(kind, S, T)
-    return MotionPlan(kind, table.joint_names, t, q0 + r.q, r.qd, r.qdd, r.qddd, T, tmin, tmin_j,
+        return _at_rest(kind, q0, t, tmin_j, table, configuration)
+    if breaks:
+        t = with_breakpoints(t, T * np.array(breaks), dt)
+        check_sample_count(T, dt, t.size - sample_count(T, dt))
+    traj = ProfileTrajectory(kind, q0, S, T)
+    r = traj.at_time(t)
+    pk = traj.peaks()
+    return MotionPlan(kind, table.joint_names, t, r.q, r.qd, r.qdd, r.qddd, T, tmin, tmin_j,
                       pk.velocity, pk.acceleration, pk.jerk, configuration,
-                      f"planned {kind}: T = {T:.4f} s (T_min = {tmin:.4f} s), {t.size} samples")
+                      f"planned {kind}: T = {T:.4f} s (T_min = {tmin:.4f} s), {t.size} samples", traj)
+
+
+def _at_rest(kind, q0, t, tmin_j, table, configuration) -> MotionPlan:
+    traj = RestTrajectory(kind, q0)
+    r = traj.at_time(t)
+    z = np.zeros(table.n)
+    return MotionPlan(kind, table.joint_names, t, r.q, r.qd, r.qdd, r.qddd, 0.0, 0.0, np.asarray(tmin_j),
+                      z, z.copy(), z.copy(), configuration, "already at the goal: nothing to do", traj)
 
 
 def _plan_cartesian(kind, q0, T0, Tf, duration, dt, table, config) -> MotionPlan:
@@ -201,18 +245,26 @@ def _plan_cartesian(kind, q0, T0, Tf, duration, dt, table, config) -> MotionPlan
         raise PlanningError(
             f"the Cartesian baselines move in the start's configuration ({start_config!r}); "
             f"the requested {config!r} would need a reconfiguration mid-path")
-    tmin, tmin_j = cartesian.cartesian_t_min(kind, T0, Tf, q0, table, configuration=start_config)
+    # The sample count does not depend on the path: refuse an oversized request before solving it.
+    if duration > 0:
+        check_sample_count(duration, dt)
+    path = CartesianPath(T0, Tf, q0, table, configuration=start_config)  # solved and checked once
+    tmin, tmin_j = cartesian.t_min_of_path(kind, path, table)
     T = _duration(duration, float(tmin))
     check_sample_count(T, dt)
     t = sample_times(T, dt)
     if T == 0.0:
-        z = np.zeros((1, table.n))
-        return MotionPlan(kind, table.joint_names, t, q0[None, :].copy(), z, z.copy(), z.copy(), 0.0, 0.0,
-                          np.asarray(tmin_j), z[0], z[0], z[0], start_config, "already at the goal: nothing to do")
-    r = cartesian.cartesian_samples(kind, T0, Tf, q0, T, t, table, configuration=start_config)
+        return _at_rest(kind, q0, t, tmin_j, table, start_config)
+    traj = cartesian.cartesian_trajectory(kind, path, T)
+    r = traj.at_time(t)
+    cartesian.check_samples(path, r.q, t)
+    pk = traj.peaks(jerk_energy=False)
+    # The continuous peaks (between samples too) or the sampled ones (constant velocity's impulses).
+    peak = [np.maximum(np.nan_to_num(p, posinf=0.0), np.abs(x).max(0))
+            for p, x in zip(pk[:3], (r.qd, r.qdd, r.qddd))]
     return MotionPlan(kind, table.joint_names, t, r.q, r.qd, r.qdd, r.qddd, T, float(tmin), np.asarray(tmin_j),
-                      np.abs(r.qd).max(0), np.abs(r.qdd).max(0), np.abs(r.qddd).max(0), start_config,
-                      f"planned {kind}: T = {T:.4f} s (T_min = {float(tmin):.4f} s), {t.size} samples")
+                      *peak, start_config,
+                      f"planned {kind}: T = {T:.4f} s (T_min = {float(tmin):.4f} s), {t.size} samples", traj)
 
 
 def _duration(duration: float, tmin: float) -> float:
@@ -223,11 +275,16 @@ def _duration(duration: float, tmin: float) -> float:
     return T
 
 
-def check_sample_count(duration: float, dt: float) -> None:
-    if duration / dt > MAX_SAMPLES:
+def check_sample_count(duration: float, dt: float, extra: int = 0) -> None:
+    """Refuse a request of more than MAX_SAMPLES samples (``extra``: switch times it adds)."""
+    ratio = duration / dt
+    # No int() of a huge ratio: anything above the cap is refused before counting.
+    n = sample_count(duration, dt) + extra if ratio <= MAX_SAMPLES else None
+    if n is None or n > MAX_SAMPLES:
+        count = f"{n}" if n is not None else f"{ratio:.6g}"
         raise PlanningError(
-            f"{duration:.3g} s at a sample period of {dt:.3g} s is {duration / dt:.3g} samples; "
-            f"the limit is {MAX_SAMPLES} (is the sample period in seconds?)")
+            f"{duration:.6g} s at a sample period of {dt:.6g} s is {count} samples; "
+            f"the cap is {MAX_SAMPLES} samples per request (is the sample period in seconds?)")
 
 
 def plan_joints(kind: str, q0, qf, dt: float, table, duration: float = 0.0) -> MotionPlan:
