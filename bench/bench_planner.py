@@ -250,6 +250,88 @@ def bench_single_pose(repeats, dt=1e-3):
           f"{dev[2]:.1e} (relative to their peaks).\n")
 
 
+# --------------------------------------------------------------------------- 1c. Cartesian plan vs TOPP-RA
+def bench_cartesian_vs_toppra(repeats, dt=0.01, grid_points=200):
+    """``plan()`` of the Section 6 line (``cartesian_triangular``, T = 1.8 s, 181 samples, from the
+    pose goal) against TOPP-RA's time-optimal parameterisation of the same line and limits."""
+    try:
+        import toppra
+        import toppra.algorithm as ta
+        import toppra.constraint as tc
+        from minjerk_planner import kinematics
+        from minjerk_planner.path import CartesianPath
+        from minjerk_planner.planning import MotionRequest, plan
+    except ImportError as e:
+        print(f"### 1c. Cartesian plan vs TOPP-RA: skipped ({e})\n")
+        return
+    toppra.setup_logging("WARNING")
+    n, o, a = SEC6_NOA
+    T0 = kinematics.pose_from_pnoa(SEC6_START, n, o, a)
+    T1 = kinematics.pose_from_pnoa(SEC6_GOAL, n, o, a)
+    q0, _ = kinematics.ikine(T0, TABLE, configuration=SEC6_CONFIGURATION)
+    rows = {}
+    for kind, duration in (("cartesian_triangular", SEC6_DURATION), ("cartesian_triangular", 0.0),
+                           ("cartesian_constant_velocity", SEC6_DURATION)):
+        r = MotionRequest(start_joints=q0, kind=kind, sample_period=dt, goal_pose=(SEC6_GOAL, n, o, a),
+                          duration=duration)
+        p = plan(r, TABLE)
+        rows[(kind, duration)] = (p, median_time(lambda: plan(r, TABLE), repeats))
+    p_ours, t_ours = rows[("cartesian_triangular", SEC6_DURATION)]
+    t_path = median_time(lambda: CartesianPath(T0, T1, q0, TABLE), repeats)
+
+    path = CartesianPath(T0, T1, q0, TABLE)
+    s_way, q_way = path.s_grid, path.grid[0]  # the path object's samples (its check grid)
+    vlim = np.column_stack([-V_MAX, V_MAX])
+    alim = np.column_stack([-A_MAX, A_MAX])
+    gridpoints = np.linspace(0.0, 1.0, grid_points)
+
+    def toppra_solve(spline=None):
+        sp = spline if spline is not None else toppra.SplineInterpolator(s_way, q_way)
+        inst = ta.TOPPRA([tc.JointVelocityConstraint(vlim), tc.JointAccelerationConstraint(alim)], sp,
+                         gridpoints=gridpoints, parametrizer="ParametrizeConstAccel")
+        return inst.compute_trajectory(0.0, 0.0)
+
+    def toppra_sampled(spline=None):
+        traj = toppra_solve(spline)
+        t = np.linspace(0.0, traj.duration, len(p_ours.time))
+        return traj, traj(t), traj(t, 1), traj(t, 2)
+
+    spline = toppra.SplineInterpolator(s_way, q_way)
+    t_topp = median_time(toppra_solve, repeats)
+    t_topp_noss = median_time(lambda: toppra_solve(spline), repeats)
+    t_topp_s = median_time(toppra_sampled, repeats)
+    traj, qt, qdt, qddt = toppra_sampled()
+    fine = np.linspace(0.0, traj.duration, 20001)
+    v_ratio = (np.abs(traj(fine, 1)) / V_MAX).max()
+    a_ratio = (np.abs(traj(fine, 2)) / A_MAX).max()
+    end_err = np.abs(qt[-1] - p_ours.q[-1]).max()
+
+    print(f"### 1c. The Section 6 Cartesian line: `plan()` vs TOPP-RA (median of {repeats} repeats)\n")
+    print(f"Our plan: `cartesian_triangular` from the goal pose, T = {SEC6_DURATION} s, dt = {dt} s "
+          f"({len(p_ours.time)} samples): path (IK on the check grid + checks), T_min from the cached "
+          f"derivatives, samples. TOPP-RA {getattr(toppra, '__version__', '')}: SplineInterpolator "
+          f"through our path object's {len(s_way)} check-grid samples g(s), JointVelocityConstraint + "
+          f"JointAccelerationConstraint with the table's v_max, a_max, algorithm TOPPRA on "
+          f"{grid_points} grid points, compute_trajectory(0, 0).\n")
+    print("| what | duration [s] | time per call | ours `plan()` / this |")
+    print("|---|---:|---:|---:|")
+    for (kind, d), (p, tt) in rows.items():
+        what = f"ours `plan()` `{kind}`, " + ("T = T_min" if d == 0 else f"T = {d} s")
+        print(f"| {what}, {len(p.time)} samples | {p.duration:.4f} | {fmt_t(tt)} | {t_ours / tt:.2f} |")
+    print(f"| ours: `CartesianPath(...)` alone (IK + checks on {len(s_way)} points) | — | {fmt_t(t_path)} | "
+          f"{t_ours / t_path:.2f} |")
+    print(f"| TOPP-RA: spline + TOPPRA + compute_trajectory | {traj.duration:.4f} | {fmt_t(t_topp)} | "
+          f"**{t_ours / t_topp:.2f}** |")
+    print(f"| TOPP-RA: the same with the spline built beforehand | {traj.duration:.4f} | "
+          f"{fmt_t(t_topp_noss)} | {t_ours / t_topp_noss:.2f} |")
+    print(f"| TOPP-RA: spline + TOPPRA + compute_trajectory + {len(p_ours.time)} samples | "
+          f"{traj.duration:.4f} | {fmt_t(t_topp_s)} | {t_ours / t_topp_s:.2f} |")
+    print()
+    print(f"TOPP-RA's time-optimal duration {traj.duration:.4f} s vs our `cartesian_triangular` T_min "
+          f"{rows[('cartesian_triangular', 0.0)][0].t_min:.4f} s; its peak |v|/v_max {v_ratio:.4f}, "
+          f"|a|/a_max {a_ratio:.4f} (on 20001 points); end point vs ours {end_err:.1e} rad.\n")
+
+
 # --------------------------------------------------------------------------- 2./3. random motions
 def plan_batch(kind, q0, qf):
     S = qf - q0
@@ -391,6 +473,7 @@ def main():
           f"planner: {PLANNER_NAME}. Times: time.perf_counter, medians.\n")
     bench_single(a.repeats)
     bench_single_pose(a.repeats)
+    bench_cartesian_vs_toppra(a.repeats)
     bench_random(a.motions, a.batch_repeats, a.seed)
     print(f"_total bench time {time.perf_counter() - t0:.1f} s_")
 
