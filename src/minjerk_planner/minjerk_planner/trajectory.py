@@ -328,6 +328,7 @@ def _refine_peaks(t, f, d_right, d_left, evaluate, order, joint):
     od = sign * np.where(right, d_left[kk, cols], d_right[kk, cols])
     a, fa, da = np.where(right, tk, t[kk]), np.where(right, fk, of), np.where(right, dk, od)
     b, fb, db = np.where(right, t[kk], tk), np.where(right, of, fk), np.where(right, od, sign * d_left[k, cols])
+    t_best, width, refinable = tk.copy(), b - a, active.copy()
     for _ in range(REFINE_STEPS):
         u = _hermite_argmax(fa, da, fb, db, b - a)
         inner = active & (u > 0) & (u < 1)
@@ -336,12 +337,29 @@ def _refine_peaks(t, f, d_right, d_left, evaluate, order, joint):
         tc = np.where(inner, a + u * (b - a), tk)
         fc, dc = values(tc)
         fc, dc = fc * sign, dc * sign
-        best = np.where(inner, np.maximum(best, fc), best)
+        better = inner & (fc > best)
+        best, t_best = np.where(better, fc, best), np.where(better, tc, t_best)
         go_right = inner & (dc > 0)
         go_left = inner & ~(dc > 0)
         a, fa, da = np.where(go_right, tc, a), np.where(go_right, fc, fa), np.where(go_right, dc, da)
         b, fb, db = np.where(go_left, tc, b), np.where(go_left, fc, fb), np.where(go_left, dc, db)
         active = inner
+    # The difference-stencil derivative is consistent with f only to its truncation error, which
+    # on a strongly curved path moves the Hermite maximum a little: finish with one parabolic
+    # (Newton) step on exact values of f alone, at t_best +- w.
+    w = 1e-2 * width
+    tl, tr = np.clip(t_best - w, t[0], t[-1]), np.clip(t_best + w, t[0], t[-1])
+    fl, _ = values(tl)
+    fr, _ = values(tr)
+    fl, fr = fl * sign, fr * sign
+    curv = fl - 2 * best + fr
+    with np.errstate(divide="ignore", invalid="ignore"):
+        step = np.where(curv < 0, w * (fl - fr) / (2 * curv), 0.0)
+    use = refinable & (curv < 0) & (np.abs(step) <= w) & (tr - tl > 1.5 * w)
+    best = np.where(refinable, np.maximum(best, np.maximum(fl, fr)), best)
+    if use.any():
+        fv, _ = values(np.where(use, t_best + step, t_best))
+        best = np.where(use, np.maximum(best, fv * sign), best)
     return best
 
 
