@@ -42,6 +42,8 @@ assert abs(GRID_PER_STEP / CHECK_INTERVALS - FD_STEP) < 1e-15
 # No joint may move more than this between neighbouring grid points (else the
 # fixed-configuration IK went through a singularity between them).
 MAX_STEP = 0.1
+# Rounding of a time law's sigma beyond [0, 1] that is accepted (and clipped).
+S_TOL = 1e-12
 # Path points per IK batch (each with its 7 stencil poses): ~40 MB of temporaries at most.
 CHUNK = 4096
 
@@ -166,8 +168,9 @@ class CartesianPath:
         s = np.asarray(s, dtype=float).reshape(-1)
         if not (0 <= order <= 3):
             raise ValueError(f"order must be 0, 1, 2 or 3, got {order}")
-        if s.size and not (np.all(np.isfinite(s)) and s.min() >= 0.0 and s.max() <= 1.0):
+        if s.size and not (np.all(np.isfinite(s)) and s.min() >= -S_TOL and s.max() <= 1.0 + S_TOL):
             raise ValueError(f"path parameters must lie in [0, 1], got [{s.min()}, {s.max()}]")
+        s = np.clip(s, 0.0, 1.0)
         out = np.empty((order + 1, s.size, self.dof))
         for a in range(0, s.size, CHUNK):
             out[:, a:a + CHUNK] = self._evaluate(s[a:a + CHUNK], order)

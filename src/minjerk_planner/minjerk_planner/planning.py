@@ -33,10 +33,10 @@ from .profiles import JOINT_KINDS
 from .trajectory import ProfileTrajectory, RestTrajectory
 
 KINDS = JOINT_KINDS + CARTESIAN_KINDS
-# The cap on samples per request: 200 s at 1 kHz. Beyond it a request is more likely a
+# The cap on samples per request: 50 s at 1 kHz. Beyond it a request is more likely a
 # mistake (a sample period in ms instead of s) than a motion, and its memory and time
 # (in the planner and in every node that handles the message) grow with it.
-MAX_SAMPLES = 200_000
+MAX_SAMPLES = 50_000
 # Sample-count rule tolerance, in sample periods (see the module docstring).
 SAMPLE_EPS = 1e-3
 

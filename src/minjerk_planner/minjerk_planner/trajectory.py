@@ -64,7 +64,7 @@ class TriangularLaw:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         s = profiles.minmax_jerk(np.ones(1), self.T, t)
         # Exact ends (phase III's polynomial gives 1 - 1e-15 at t = T).
-        sigma = np.where(t >= self.T, 1.0, np.where(t <= 0, 0.0, s.q[:, 0]))
+        sigma = np.where(t >= self.T, 1.0, np.where(t <= 0, 0.0, np.clip(s.q[:, 0], 0.0, 1.0)))
         return sigma, s.qd[:, 0], s.qdd[:, 0], s.qddd[:, 0]
 
     smooth = __call__
