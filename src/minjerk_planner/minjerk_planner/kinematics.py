@@ -276,18 +276,23 @@ def wrap_to_limits(q, table, q_ref=None, tol=1e-9):
     return np.where(ok, best, q), ok
 
 
-def beyond_limit_text(x, lo, hi, unit="deg") -> str:
-    """``x`` and its limits ``[lo, hi]`` (rad) in degrees, with enough digits that ``x``
-    visibly lies outside them (1e-6 rad beyond a limit does not print as the limit)."""
+def limit_numbers(x, lo, hi):
+    """``x`` and its limits ``[lo, hi]`` (rad) as degree strings with enough digits that a value
+    outside the limits prints outside them (1e-6 rad beyond a limit does not print as the limit)."""
     xd, lod, hid = (float(np.rad2deg(v)) for v in (x, lo, hi))
     for digits in range(1, 13):
         xs, los, his = (round(v, digits) for v in (xd, lod, hid))
         if xs < los or xs > his:
             break
-    limits = f"[{np.rad2deg(lo):.0f}, {np.rad2deg(hi):.0f}]"
-    if round(lod) != lod or round(hid) != hid:  # limits that are not whole degrees
-        limits = f"[{lod:.{digits}f}, {hid:.{digits}f}]"
-    return f"{xd:.{digits}f} {unit}, limit {limits}"
+    whole = round(lod) == lod and round(hid) == hid
+    lims = (f"{lod:.0f}", f"{hid:.0f}") if whole else (f"{lod:.{digits}f}", f"{hid:.{digits}f}")
+    return f"{xd:.{digits}f}", *lims
+
+
+def beyond_limit_text(x, lo, hi) -> str:
+    """'-160.0001 deg, limit [-160, 160]' (see limit_numbers)."""
+    xs, los, his = limit_numbers(x, lo, hi)
+    return f"{xs} deg, limit [{los}, {his}]"
 
 
 def _limit_report(q, ok, table) -> str:

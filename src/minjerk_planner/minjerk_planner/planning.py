@@ -109,8 +109,8 @@ def _check_limits(name: str, q: np.ndarray, table) -> None:
     out = np.flatnonzero((q < table.q_min - 1e-12) | (q > table.q_max + 1e-12))
     if out.size:
         i = int(out[0])
-        text = kinematics.beyond_limit_text(q[i], table.q_min[i], table.q_max[i])
-        raise PlanningError(f"{name}: joint {i + 1} = {text} deg: outside its limits")
+        x, lo, hi = kinematics.limit_numbers(q[i], table.q_min[i], table.q_max[i])
+        raise PlanningError(f"{name}: joint {i + 1} = {x} deg is outside its limits [{lo}, {hi}] deg")
 
 
 def sample_count(duration: float, dt: float) -> int:
