@@ -17,6 +17,12 @@ Prints markdown tables (goals: bench/README.md):
    (IK + timing + profile) for the paper's Section 6 move, against Ruckig on the
    joint motion to our IK solution.
 3. Ruckig's time-optimal duration / our ``t_min`` over the same random motions.
+1c. The Section 6 Cartesian plan (``cartesian_triangular``, 181 samples, from the
+   pose goal) against TOPP-RA's time-optimal parameterisation of the same line
+   (a SplineInterpolator through our path object's samples, the table's v/a limits,
+   200 grid points, algorithm TOPPRA), in the same run.
+4. Resource budget: peak RSS and time of the largest request the sample cap allows,
+   per kind, in a child process each (with and without the node's message building).
 
 The per-plan call goes through ``plan_joints(kind, q0, qf, dt)``: if
 ``minjerk_planner.planning`` provides ``plan_joints`` (or ``plan_joint``) it is
@@ -332,6 +338,70 @@ def bench_cartesian_vs_toppra(repeats, dt=0.01, grid_points=200):
           f"|a|/a_max {a_ratio:.4f} (on 20001 points); end point vs ours {end_err:.1e} rad.\n")
 
 
+# --------------------------------------------------------------------------- 4. resource budget
+BUDGET_CHILD = r"""
+import json, resource, sys, time
+from minjerk_planner import kinematics as kin
+from minjerk_planner.planning import MAX_SAMPLES, MotionRequest, plan
+from puma_description import load_table
+
+def peak_rss_kB():
+    # VmHWM: this process image's peak RSS (ru_maxrss would carry the parent's peak across fork + exec).
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1])
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+kind, with_msg = sys.argv[1], sys.argv[2] == "1"
+table = load_table()
+N, O, A = (0, 0, -1), (-1, 0, 0), (0, 1, 0)
+q0 = kin.ikine(kin.pose_from_pnoa((0.0, 0.4, 0.2), N, O, A), table, "right up flip")[0]
+goal = ((0.4, 0.4, -0.2), N, O, A)
+plan(MotionRequest(start_joints=q0, kind=kind, sample_period=0.01, goal_pose=goal, duration=1.8), table)
+if with_msg:
+    from minjerk_planner.node import to_joint_trajectory
+base = peak_rss_kB()
+req = MotionRequest(start_joints=q0, kind=kind, sample_period=1.8 / (MAX_SAMPLES - 3), goal_pose=goal,
+                    duration=1.8)
+t0 = time.perf_counter()
+p = plan(req, table)
+t1 = time.perf_counter()
+if with_msg:
+    to_joint_trajectory(p, table.joint_names)
+t2 = time.perf_counter()
+print(json.dumps({"samples": int(p.time.size), "base_kB": base, "plan_s": t1 - t0, "msg_s": t2 - t1,
+                  "peak_kB": peak_rss_kB()}))
+"""
+
+
+def bench_budget():
+    """Peak RSS (child process, ``resource.getrusage``) of the largest request the cap allows."""
+    import json
+    import subprocess
+    import sys
+
+    from minjerk_planner.planning import KINDS as ALL_KINDS, MAX_SAMPLES
+
+    print(f"### 4. Resource budget: the largest allowed request ({MAX_SAMPLES} samples, Section 6 move, "
+          "T = 1.8 s), one child process each; peak RSS = its VmHWM\n")
+    print("| kind | samples | `plan()` | peak RSS, `plan()` | + node's `to_joint_trajectory` | peak RSS, both |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for kind in ALL_KINDS:
+        row = []
+        for with_msg in ("0", "1"):
+            r = subprocess.run([sys.executable, "-c", BUDGET_CHILD, kind, with_msg], capture_output=True,
+                               text=True, timeout=600)
+            if r.returncode != 0:
+                print(f"| {kind} | failed: {r.stderr.strip().splitlines()[-1]} |||||")
+                break
+            row.append(json.loads(r.stdout))
+        else:
+            a, b = row
+            print(f"| `{kind}` | {a['samples']} | {a['plan_s']:.2f} s | {a['peak_kB'] / 1024:.0f} MB "
+                  f"(imports {a['base_kB'] / 1024:.0f} MB) | {b['msg_s']:.1f} s | {b['peak_kB'] / 1024:.0f} MB |")
+    print()
+
+
 # --------------------------------------------------------------------------- 2./3. random motions
 def plan_batch(kind, q0, qf):
     S = qf - q0
@@ -465,6 +535,7 @@ def main():
     ap.add_argument("--repeats", type=int, default=200, help="repeats for the single-plan medians")
     ap.add_argument("--batch-repeats", type=int, default=20, help="repeats for the vectorised batch")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-budget", action="store_true", help="skip the resource-budget children (~30 s)")
     a = ap.parse_args()
     t0 = time.perf_counter()
     print("## minjerk planner benchmark\n")
@@ -475,6 +546,8 @@ def main():
     bench_single_pose(a.repeats)
     bench_cartesian_vs_toppra(a.repeats)
     bench_random(a.motions, a.batch_repeats, a.seed)
+    if not a.no_budget:
+        bench_budget()
     print(f"_total bench time {time.perf_counter() - t0:.1f} s_")
 
 

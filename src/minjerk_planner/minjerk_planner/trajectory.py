@@ -307,9 +307,12 @@ def _refine_peaks(t, f, d_right, d_left, evaluate, order, joint):
     C = f.shape[1]
     cols = np.arange(C)
 
-    def values(tc):  # f and d at tc (C,) for each candidate, exact
+    def values(tc):  # f and d at tc (C,) or (2 C,) for each candidate, exact
         V = evaluate(tc)
-        return V[order - 1, cols, joint], V[order, cols, joint]
+        c = np.arange(tc.size)
+        jj = np.resize(joint, tc.size)
+        oo = np.resize(order, tc.size)
+        return V[oo - 1, c, jj], V[oo, c, jj]
 
     k = np.argmax(np.abs(f), axis=0)
     sign = np.where(f[k, cols] >= 0, 1.0, -1.0)
@@ -349,9 +352,8 @@ def _refine_peaks(t, f, d_right, d_left, evaluate, order, joint):
     # (Newton) step on exact values of f alone, at t_best +- w.
     w = 1e-2 * width
     tl, tr = np.clip(t_best - w, t[0], t[-1]), np.clip(t_best + w, t[0], t[-1])
-    fl, _ = values(tl)
-    fr, _ = values(tr)
-    fl, fr = fl * sign, fr * sign
+    flr, _ = values(np.concatenate([tl, tr]))
+    fl, fr = flr[:C] * sign, flr[C:] * sign
     curv = fl - 2 * best + fr
     with np.errstate(divide="ignore", invalid="ignore"):
         step = np.where(curv < 0, w * (fl - fr) / (2 * curv), 0.0)

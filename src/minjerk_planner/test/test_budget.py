@@ -59,16 +59,24 @@ import json, resource, sys
 from minjerk_planner import kinematics as kin
 from minjerk_planner.planning import MAX_SAMPLES, MotionRequest, plan
 from puma_description import load_table
+
+def peak_rss_kB():
+    # VmHWM: this process image's peak RSS (ru_maxrss would carry the parent's peak across fork + exec).
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1])
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
 kind = sys.argv[1]
 table = load_table()
 N, O, A = (0, 0, -1), (-1, 0, 0), (0, 1, 0)
 q0 = kin.ikine(kin.pose_from_pnoa((0.0, 0.4, 0.2), N, O, A), table, "right up flip")[0]
 req = MotionRequest(start_joints=q0, kind=kind, sample_period=1.8 / (MAX_SAMPLES - 3),
                     goal_pose=((0.4, 0.4, -0.2), N, O, A), duration=1.8)
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+base = peak_rss_kB()
 p = plan(req, table)
 print(json.dumps({"samples": int(p.time.size), "base_kB": base,
-                  "peak_kB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
+                  "peak_kB": peak_rss_kB()}))
 """
 
 
