@@ -42,9 +42,12 @@ assert abs(GRID_PER_STEP / CHECK_INTERVALS - FD_STEP) < 1e-15
 # No joint may move more than this between neighbouring grid points (else the
 # fixed-configuration IK went through a singularity between them).
 MAX_STEP = 0.1
+# A line shorter than this (m) turning by less than this (rad) is the start itself: at rest, not
+# the difference stencils' round-off (which would give a T_min of microseconds).
+POINT_TOL = 1e-12
 # Rounding of a time law's sigma beyond [0, 1] that is accepted (and clipped).
 S_TOL = 1e-12
-# Path points per IK batch (each with its 7 stencil poses): ~40 MB of temporaries at most.
+# Path points per IK batch (each with its 7 stencil poses): bounds the temporaries for any N.
 CHUNK = 4096
 
 
@@ -104,6 +107,7 @@ class CartesianPath:
         K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
         self._R0K, self._R0K2 = self._R0m @ K, self._R0m @ K @ K
         self.dof = 6
+        self.is_point = self.path_length < POINT_TOL and self.rotation_angle < POINT_TOL
         self.path_interval = np.array([0.0, 1.0])
         self._solve_grid()
 
@@ -161,6 +165,8 @@ class CartesianPath:
         d = [_wrap_small(q_p[i0 + m * r:i1 + 1 + m * r] - q_p[i0:i1 + 1]) for m in range(-3, 4)]
         self.s_grid = s
         self.grid = np.stack([inner, *_stencil(d, FD_STEP)])
+        if self.is_point:  # the start is the goal: exactly at rest (not the stencil's round-off)
+            self.grid[1:] = 0.0
 
     # ------------------------------------------------------------------ evaluation
     def derivatives(self, s, order=3) -> np.ndarray:
@@ -194,6 +200,8 @@ class CartesianPath:
             raise self._extension_error()
         q = ref + _wrap_small(q_st[3] - ref)
         d = _wrap_small(q_st - q_st[3])  # g(s + m h) - g(s): exact differences of nearby angles
+        if self.is_point:
+            d[:] = 0.0
         return np.stack([q, *_stencil(d, FD_STEP)])[:order + 1]
 
 

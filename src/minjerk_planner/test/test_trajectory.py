@@ -204,3 +204,15 @@ def test_ikine_all_one_configuration_is_the_same_solution(table):
         np.testing.assert_array_equal(kin.ikine_all(T, table, q_ref=q, configuration=i)[0], q1)
     with pytest.raises(ValueError, match="0..7"):
         kin.ikine_all(T, table, configuration=8)
+
+
+@pytest.mark.parametrize("kind", cart.CARTESIAN_KINDS)
+def test_start_is_the_goal(table, q0, kind):
+    # The nominal pose and FK(q0) differ by round-off: still no motion, not a T_min of microseconds.
+    p = plan(MotionRequest(start_joints=q0, kind=kind, sample_period=0.01, goal_pose=(P0, N, O, A)), table)
+    assert p.duration == 0.0 and p.t_min == 0.0 and p.time.tolist() == [0.0]
+    assert "already at the goal" in p.message
+    p = plan(MotionRequest(start_joints=q0, kind=kind, sample_period=0.1, goal_pose=(P0, N, O, A),
+                           duration=1.0), table)
+    assert p.time.size == 11 and not np.any(p.qd) and not np.any(p.qdd) and not np.any(p.trajectory.jerk_energy())
+    np.testing.assert_allclose(p.q, np.tile(q0, (11, 1)), atol=1e-12)
