@@ -33,8 +33,8 @@ from .profiles import Peaks, Samples
 
 # Times per batch in at_time (bounds the temporaries for any number of samples).
 CHUNK = 4096
-# Hermite refinement steps of each peak in path_unit_peaks.
-REFINE_STEPS = 2
+# Hermite steps of each peak in path_unit_peaks (then one parabolic step on exact values).
+REFINE_STEPS = 1
 
 
 def chain_rule(g, g1, g2, g3, sd, sdd, sddd):
@@ -317,8 +317,8 @@ def _refine_peaks(t, f, d_right, d_left, evaluate, order, joint):
     k = np.argmax(np.abs(f), axis=0)
     sign = np.where(f[k, cols] >= 0, 1.0, -1.0)
     tk = t[k]
-    fk, dk = values(tk)
-    fk, dk = fk * sign, dk * sign
+    # The grid's values there (its stencils are grid points: equal to an exact evaluation to round-off).
+    fk, dk = sign * f[k, cols], sign * d_right[k, cols]
     best = np.abs(fk)
     # A bracket on the side where |f| still rises (none at a maximum on a kink or an end).
     right = (dk > 0) & (k < t.size - 1)
