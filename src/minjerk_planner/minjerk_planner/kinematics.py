@@ -356,18 +356,21 @@ def ikine(T, table, configuration=None, q_near=None):
     """
     T = check_pose(T)
     q_near = np.zeros(6) if q_near is None else np.asarray(q_near, dtype=float).reshape(6)
+    if configuration is not None:  # only that solution is computed
+        conf = parse_configuration(configuration)
+        q_one, reach = ikine_all(T, table, q_ref=q_near, configuration=conf)
+        if not reach:
+            raise IKError(reach_message(T, table))
+        qw, ok = wrap_to_limits(q_one, table, q_near)
+        if not ok.all():
+            raise IKError(f"no solution within joint limits: configuration {conf} needs "
+                          + _limit_report(q_one, ok, table))
+        return qw, conf
     q_all, reach = ikine_all(T, table, q_ref=q_near)
     if not reach.any():
         raise IKError(reach_message(T, table))
     qw, ok = wrap_to_limits(q_all, table, q_near)
     feasible = ok.all(-1) & reach
-    if configuration is not None:
-        conf = parse_configuration(configuration)
-        i = CONFIGURATIONS.index(conf)
-        if not feasible[i]:
-            raise IKError(f"no solution within joint limits: configuration {conf} needs "
-                          + _limit_report(q_all[i], ok[i], table))
-        return qw[i], conf
     if not feasible.any():
         raise IKError("no solution within joint limits in any configuration: " + "; ".join(
             f"{c} needs {_limit_report(q_all[i], ok[i], table)}" for i, c in enumerate(CONFIGURATIONS)))
