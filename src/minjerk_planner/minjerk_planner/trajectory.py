@@ -197,10 +197,9 @@ class RestTrajectory:
 class PathTrajectory:
     """A geometric path ``path(s, order)`` driven by a time law ``law``.
 
-    ``unit_peaks`` (from :func:`path_unit_peaks` with the law at T = 1) give
-    the peaks at any T by exact time scaling (velocity / T, acceleration / T^2,
-    jerk / T^3); ``check(t)`` validates sampled joint angles against the
-    path's table (limits, singularities).
+    ``unit_peaks`` (from :func:`path_unit_peaks` with the law at T = 1; computed
+    on first use if not given) give the peaks at any T by exact time scaling
+    (velocity / T, acceleration / T^2, jerk / T^3): the law is fixed in t / T.
     """
 
     def __init__(self, kind, path, law, unit_peaks: Peaks | None = None):
@@ -208,6 +207,7 @@ class PathTrajectory:
         self.q_start = np.asarray(path.q_start, dtype=float).copy()
         self.n = path.dof
         self._unit = unit_peaks
+        self._energy = {}  # points -> integral
 
     def at_time(self, t) -> Samples:
         """Samples at ``t``; for a law with impulses (constant velocity) they are spread over the
@@ -238,7 +238,7 @@ class PathTrajectory:
         if not self.law.acceleration_bounded:
             moves = np.abs(self.path.grid[1]).max(0) > 0
             return np.where(moves, np.inf, 0.0)
-        if getattr(self, "_energy", None) is None:
+        if points not in self._energy:
             edges = np.concatenate([[0.0], self.law.kinks, [1.0]]) * self.T
             total = np.zeros(self.n)
             for lo, hi in zip(edges[:-1], edges[1:]):
@@ -251,8 +251,8 @@ class PathTrajectory:
                 w = np.ones(m + 1)
                 w[1:-1:2], w[2:-1:2] = 4.0, 2.0
                 total += (hi - lo) / (3 * m) * (w @ j)
-            self._energy = total
-        return self._energy
+            self._energy[points] = total
+        return self._energy[points]
 
 
 def path_unit_peaks(path, law) -> Peaks:
@@ -260,13 +260,16 @@ def path_unit_peaks(path, law) -> Peaks:
 
     Coarse maxima from the derivatives cached on the path's check grid (timed
     by ``law.time_of``), then for velocity and (if the law bounds it)
-    acceleration each joint's peak is refined by ``REFINE_STEPS`` safeguarded
-    Hermite steps (the quantity and its time derivative at a bracket's ends
-    give a cubic whose maximum is evaluated exactly on the path), with the
-    law's kinks as grid points, so the returned values are values of the
-    trajectory at some time and converge to the true maxima. The jerk peak is
-    the maximum on the grid (both sides of each kink). ``jerk_energy`` is
-    left as NaN (see PathTrajectory.jerk_energy).
+    acceleration each joint's peak is refined between its grid neighbours:
+    ``REFINE_STEPS`` safeguarded Hermite steps (the quantity and its time
+    derivative at a bracket's ends give a cubic whose maximum is then
+    evaluated exactly on the path), then one parabolic step through exact
+    values alone. The law's kinks are grid points and brackets never straddle
+    one. The results are values of the trajectory at some time (the grid's, at
+    a kink or an end), so they never exceed the true maxima and converge to
+    them. The jerk peak is the maximum on the grid (both sides of each kink).
+    A law with impulsive acceleration gets ``inf`` there; ``jerk_energy`` is
+    NaN (see PathTrajectory.jerk_energy).
     """
     T = law.T
     s = path.s_grid
