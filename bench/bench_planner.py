@@ -303,6 +303,20 @@ def bench_cartesian_vs_toppra(repeats, dt=0.01, grid_points=200):
         return traj, traj(t), traj(t, 1), traj(t, 2)
 
     spline = toppra.SplineInterpolator(s_way, q_way)
+    # The headline ratio from alternating calls (ours, TOPP-RA, ours, ...), so that both sides
+    # meet the same phases of a shared machine; the median of the per-pair ratios.
+    r_ours = MotionRequest(start_joints=q0, kind="cartesian_triangular", sample_period=dt,
+                           goal_pose=(SEC6_GOAL, n, o, a), duration=SEC6_DURATION)
+    pairs = np.empty((repeats, 2))
+    for i in range(repeats + 3):
+        t0 = time.perf_counter()
+        plan(r_ours, TABLE)
+        t1 = time.perf_counter()
+        toppra_solve()
+        t2 = time.perf_counter()
+        if i >= 3:
+            pairs[i - 3] = t1 - t0, t2 - t1
+    pair_ratio = float(np.median(pairs[:, 0] / pairs[:, 1]))
     t_topp = median_time(toppra_solve, repeats)
     t_topp_noss = median_time(lambda: toppra_solve(spline), repeats)
     t_topp_s = median_time(toppra_sampled, repeats)
@@ -333,6 +347,10 @@ def bench_cartesian_vs_toppra(repeats, dt=0.01, grid_points=200):
     print(f"| TOPP-RA: spline + TOPPRA + compute_trajectory + {len(p_ours.time)} samples | "
           f"{traj.duration:.4f} | {fmt_t(t_topp_s)} | {t_ours / t_topp_s:.2f} |")
     print()
+    print(f"Alternating calls ({repeats} pairs): ours {fmt_t(float(np.median(pairs[:, 0])))}, TOPP-RA "
+          f"(spline + TOPPRA + compute_trajectory) {fmt_t(float(np.median(pairs[:, 1])))}; median per-pair "
+          f"ratio ours / TOPP-RA **{pair_ratio:.2f}** (goal <= 2), ours min {fmt_t(float(pairs[:, 0].min()))} "
+          f"vs TOPP-RA min {fmt_t(float(pairs[:, 1].min()))}.\n")
     print(f"TOPP-RA's time-optimal duration {traj.duration:.4f} s vs our `cartesian_triangular` T_min "
           f"{rows[('cartesian_triangular', 0.0)][0].t_min:.4f} s; its peak |v|/v_max {v_ratio:.4f}, "
           f"|a|/a_max {a_ratio:.4f} (on 20001 points); end point vs ours {end_err:.1e} rad.\n")
