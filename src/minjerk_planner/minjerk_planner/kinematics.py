@@ -107,6 +107,17 @@ def _dh(theta, a, d, alpha):
     return A
 
 
+def _dh_rotation(theta, alpha):
+    """The rotation blocks of ``_dh`` (the same arithmetic), shape ``theta.shape + (3, 3)``."""
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    A = np.zeros(np.shape(theta) + (3, 3))
+    A[..., 0, 0], A[..., 0, 1], A[..., 0, 2] = ct, -st * ca, st * sa
+    A[..., 1, 0], A[..., 1, 1], A[..., 1, 2] = st, ct * ca, -ct * sa
+    A[..., 2, 1], A[..., 2, 2] = sa, ca
+    return A
+
+
 def wrap_angle(x):
     """Principal value in [-pi, pi)."""
     return (np.asarray(x, dtype=float) + np.pi) % _TWO_PI - np.pi
@@ -222,20 +233,27 @@ def _ikine(T, table, q_ref, _ARM, _ELBOW, _FLIP):
     phi = np.arctan2(pw[..., 1], pw[..., 0])
     ex = lambda x: np.asarray(x)[..., None]  # noqa: E731  per-pose value against 8 configurations
     # Arm: X = +-sqrt(r^2 - d3^2) (right/left); elbow: v = -arm*elbow*sqrt(rho^2 - K^2).
-    th1 = np.where(_ARM > 0, ex(phi + asn), ex(phi + np.pi - asn))
+    one = _ARM.size == 1  # one configuration: take its branch instead of computing both
+    if one:
+        th1 = ex(phi + asn) if _ARM[0] > 0 else ex(phi + np.pi - asn)
+    else:
+        th1 = np.where(_ARM > 0, ex(phi + asn), ex(phi + np.pi - asn))
     X, Y = _ARM * ex(Xabs), ex(pw[..., 2])
     v, u = -_ARM * _ELBOW * ex(vabs), ex(a2 + K)
     # [X; Y] = Rot(q2) [u; v] and [K; v] = [[a3, -d4], [d4, a3]] [c3; s3].
     th2 = np.arctan2(u * Y - v * X, u * X + v * Y)
     th3 = np.arctan2(a3 * v - d4 * ex(K), a3 * ex(K) + d4 * v)
     arm = np.stack([th1, th2, th3], axis=-1)  # (..., 8, 3)
-    A = _dh(arm, table.a[:3], table.d[:3], table.alpha[:3])
-    R03 = A[..., 0, :3, :3] @ A[..., 1, :3, :3] @ A[..., 2, :3, :3]
+    A = _dh_rotation(arm, table.alpha[:3])
+    R03 = A[..., 0, :, :] @ A[..., 1, :, :] @ A[..., 2, :, :]
     R36 = np.swapaxes(R03, -1, -2) @ R[..., None, :, :]
     r02, r12, r22 = R36[..., 0, 2], R36[..., 1, 2], R36[..., 2, 2]
     ref4 = 0.0 if q_ref is None else ex(np.asarray(q_ref, dtype=float)[..., 3] + table.offset[3])
     singular = np.hypot(r02, r12) < WRIST_SINGULAR_EPS
-    th4 = np.where(_FLIP > 0, np.arctan2(-r12, -r02), np.arctan2(r12, r02))
+    if one:
+        th4 = np.arctan2(-r12, -r02) if _FLIP[0] > 0 else np.arctan2(r12, r02)
+    else:
+        th4 = np.where(_FLIP > 0, np.arctan2(-r12, -r02), np.arctan2(r12, r02))
     th4 = np.where(singular, ref4 + (_FLIP > 0) * np.pi, th4)
     c4, s4 = np.cos(th4), np.sin(th4)
     th5 = np.arctan2(-(c4 * r02 + s4 * r12), r22)
