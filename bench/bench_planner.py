@@ -17,6 +17,12 @@ Prints markdown tables (goals: bench/README.md):
    (IK + timing + profile) for the paper's Section 6 move, against Ruckig on the
    joint motion to our IK solution.
 3. Ruckig's time-optimal duration / our ``t_min`` over the same random motions.
+1c. The Section 6 Cartesian plan (``cartesian_triangular``, 181 samples, from the
+   pose goal) against TOPP-RA's time-optimal parameterisation of the same line
+   (a SplineInterpolator through our path object's samples, the table's v/a limits,
+   200 grid points, algorithm TOPPRA), in the same run.
+4. Resource budget: peak RSS and time of the largest request the sample cap allows,
+   per kind, in a child process each (with and without the node's message building).
 
 The per-plan call goes through ``plan_joints(kind, q0, qf, dt)``: if
 ``minjerk_planner.planning`` provides ``plan_joints`` (or ``plan_joint``) it is
@@ -250,6 +256,170 @@ def bench_single_pose(repeats, dt=1e-3):
           f"{dev[2]:.1e} (relative to their peaks).\n")
 
 
+# --------------------------------------------------------------------------- 1c. Cartesian plan vs TOPP-RA
+def bench_cartesian_vs_toppra(repeats, dt=0.01, grid_points=200):
+    """``plan()`` of the Section 6 line (``cartesian_triangular``, T = 1.8 s, 181 samples, from the
+    pose goal) against TOPP-RA's time-optimal parameterisation of the same line and limits."""
+    try:
+        import toppra
+        import toppra.algorithm as ta
+        import toppra.constraint as tc
+        from minjerk_planner import kinematics
+        from minjerk_planner.path import CartesianPath
+        from minjerk_planner.planning import MotionRequest, plan
+    except ImportError as e:
+        print(f"### 1c. Cartesian plan vs TOPP-RA: skipped ({e})\n")
+        return
+    toppra.setup_logging("WARNING")
+    n, o, a = SEC6_NOA
+    T0 = kinematics.pose_from_pnoa(SEC6_START, n, o, a)
+    T1 = kinematics.pose_from_pnoa(SEC6_GOAL, n, o, a)
+    q0, _ = kinematics.ikine(T0, TABLE, configuration=SEC6_CONFIGURATION)
+    rows = {}
+    for kind, duration in (("cartesian_triangular", SEC6_DURATION), ("cartesian_triangular", 0.0),
+                           ("cartesian_constant_velocity", SEC6_DURATION)):
+        r = MotionRequest(start_joints=q0, kind=kind, sample_period=dt, goal_pose=(SEC6_GOAL, n, o, a),
+                          duration=duration)
+        p = plan(r, TABLE)
+        rows[(kind, duration)] = (p, median_time(lambda: plan(r, TABLE), repeats))
+    p_ours, t_ours = rows[("cartesian_triangular", SEC6_DURATION)]
+    t_path = median_time(lambda: CartesianPath(T0, T1, q0, TABLE), repeats)
+
+    path = CartesianPath(T0, T1, q0, TABLE)
+    s_way, q_way = path.s_grid, path.grid[0]  # the path object's samples (its check grid)
+    vlim = np.column_stack([-V_MAX, V_MAX])
+    alim = np.column_stack([-A_MAX, A_MAX])
+    gridpoints = np.linspace(0.0, 1.0, grid_points)
+
+    def toppra_solve(spline=None):
+        sp = spline if spline is not None else toppra.SplineInterpolator(s_way, q_way)
+        inst = ta.TOPPRA([tc.JointVelocityConstraint(vlim), tc.JointAccelerationConstraint(alim)], sp,
+                         gridpoints=gridpoints, parametrizer="ParametrizeConstAccel")
+        return inst.compute_trajectory(0.0, 0.0)
+
+    def toppra_sampled(spline=None):
+        traj = toppra_solve(spline)
+        t = np.linspace(0.0, traj.duration, len(p_ours.time))
+        return traj, traj(t), traj(t, 1), traj(t, 2)
+
+    spline = toppra.SplineInterpolator(s_way, q_way)
+    # The headline ratio from alternating calls (ours, TOPP-RA, ours, ...), so that both sides
+    # meet the same phases of a shared machine; the median of the per-pair ratios.
+    r_ours = MotionRequest(start_joints=q0, kind="cartesian_triangular", sample_period=dt,
+                           goal_pose=(SEC6_GOAL, n, o, a), duration=SEC6_DURATION)
+    pairs = np.empty((repeats, 2))
+    for i in range(repeats + 3):
+        t0 = time.perf_counter()
+        plan(r_ours, TABLE)
+        t1 = time.perf_counter()
+        toppra_solve()
+        t2 = time.perf_counter()
+        if i >= 3:
+            pairs[i - 3] = t1 - t0, t2 - t1
+    pair_ratio = float(np.median(pairs[:, 0] / pairs[:, 1]))
+    t_topp = median_time(toppra_solve, repeats)
+    t_topp_noss = median_time(lambda: toppra_solve(spline), repeats)
+    t_topp_s = median_time(toppra_sampled, repeats)
+    traj, qt, qdt, qddt = toppra_sampled()
+    fine = np.linspace(0.0, traj.duration, 20001)
+    v_ratio = (np.abs(traj(fine, 1)) / V_MAX).max()
+    a_ratio = (np.abs(traj(fine, 2)) / A_MAX).max()
+    end_err = np.abs(qt[-1] - p_ours.q[-1]).max()
+
+    print(f"### 1c. The Section 6 Cartesian line: `plan()` vs TOPP-RA (median of {repeats} repeats)\n")
+    print(f"Our plan: `cartesian_triangular` from the goal pose, T = {SEC6_DURATION} s, dt = {dt} s "
+          f"({len(p_ours.time)} samples): path (IK on the check grid + checks), T_min from the cached "
+          f"derivatives, samples. TOPP-RA {getattr(toppra, '__version__', '')}: SplineInterpolator "
+          f"through our path object's {len(s_way)} check-grid samples g(s), JointVelocityConstraint + "
+          f"JointAccelerationConstraint with the table's v_max, a_max, algorithm TOPPRA on "
+          f"{grid_points} grid points, compute_trajectory(0, 0).\n")
+    print("| what | duration [s] | time per call | ours `plan()` / this |")
+    print("|---|---:|---:|---:|")
+    for (kind, d), (p, tt) in rows.items():
+        what = f"ours `plan()` `{kind}`, " + ("T = T_min" if d == 0 else f"T = {d} s")
+        print(f"| {what}, {len(p.time)} samples | {p.duration:.4f} | {fmt_t(tt)} | {t_ours / tt:.2f} |")
+    print(f"| ours: `CartesianPath(...)` alone (IK + checks on {len(s_way)} points) | — | {fmt_t(t_path)} | "
+          f"{t_ours / t_path:.2f} |")
+    print(f"| TOPP-RA: spline + TOPPRA + compute_trajectory | {traj.duration:.4f} | {fmt_t(t_topp)} | "
+          f"**{t_ours / t_topp:.2f}** |")
+    print(f"| TOPP-RA: the same with the spline built beforehand | {traj.duration:.4f} | "
+          f"{fmt_t(t_topp_noss)} | {t_ours / t_topp_noss:.2f} |")
+    print(f"| TOPP-RA: spline + TOPPRA + compute_trajectory + {len(p_ours.time)} samples | "
+          f"{traj.duration:.4f} | {fmt_t(t_topp_s)} | {t_ours / t_topp_s:.2f} |")
+    print()
+    print(f"Alternating calls ({repeats} pairs): ours {fmt_t(float(np.median(pairs[:, 0])))}, TOPP-RA "
+          f"(spline + TOPPRA + compute_trajectory) {fmt_t(float(np.median(pairs[:, 1])))}; median per-pair "
+          f"ratio ours / TOPP-RA **{pair_ratio:.2f}** (goal <= 2), ours min {fmt_t(float(pairs[:, 0].min()))} "
+          f"vs TOPP-RA min {fmt_t(float(pairs[:, 1].min()))}.\n")
+    print(f"TOPP-RA's time-optimal duration {traj.duration:.4f} s vs our `cartesian_triangular` T_min "
+          f"{rows[('cartesian_triangular', 0.0)][0].t_min:.4f} s; its peak |v|/v_max {v_ratio:.4f}, "
+          f"|a|/a_max {a_ratio:.4f} (on 20001 points); end point vs ours {end_err:.1e} rad.\n")
+
+
+# --------------------------------------------------------------------------- 4. resource budget
+BUDGET_CHILD = r"""
+import json, resource, sys, time
+from minjerk_planner import kinematics as kin
+from minjerk_planner.planning import MAX_SAMPLES, MotionRequest, plan
+from puma_description import load_table
+
+def peak_rss_kB():
+    # VmHWM: this process image's peak RSS (ru_maxrss would carry the parent's peak across fork + exec).
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1])
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+kind, with_msg = sys.argv[1], sys.argv[2] == "1"
+table = load_table()
+N, O, A = (0, 0, -1), (-1, 0, 0), (0, 1, 0)
+q0 = kin.ikine(kin.pose_from_pnoa((0.0, 0.4, 0.2), N, O, A), table, "right up flip")[0]
+goal = ((0.4, 0.4, -0.2), N, O, A)
+plan(MotionRequest(start_joints=q0, kind=kind, sample_period=0.01, goal_pose=goal, duration=1.8), table)
+if with_msg:
+    from minjerk_planner.node import to_joint_trajectory
+base = peak_rss_kB()
+req = MotionRequest(start_joints=q0, kind=kind, sample_period=1.8 / (MAX_SAMPLES - 3), goal_pose=goal,
+                    duration=1.8)
+t0 = time.perf_counter()
+p = plan(req, table)
+t1 = time.perf_counter()
+if with_msg:
+    to_joint_trajectory(p, table.joint_names)
+t2 = time.perf_counter()
+print(json.dumps({"samples": int(p.time.size), "base_kB": base, "plan_s": t1 - t0, "msg_s": t2 - t1,
+                  "peak_kB": peak_rss_kB()}))
+"""
+
+
+def bench_budget():
+    """Peak RSS (child process, ``resource.getrusage``) of the largest request the cap allows."""
+    import json
+    import subprocess
+    import sys
+
+    from minjerk_planner.planning import KINDS as ALL_KINDS, MAX_SAMPLES
+
+    print(f"### 4. Resource budget: the largest allowed request ({MAX_SAMPLES} samples, Section 6 move, "
+          "T = 1.8 s), one child process each; peak RSS = its VmHWM\n")
+    print("| kind | samples | `plan()` | peak RSS, `plan()` | + node's `to_joint_trajectory` | peak RSS, both |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for kind in ALL_KINDS:
+        row = []
+        for with_msg in ("0", "1"):
+            r = subprocess.run([sys.executable, "-c", BUDGET_CHILD, kind, with_msg], capture_output=True,
+                               text=True, timeout=600)
+            if r.returncode != 0:
+                print(f"| {kind} | failed: {r.stderr.strip().splitlines()[-1]} |||||")
+                break
+            row.append(json.loads(r.stdout))
+        else:
+            a, b = row
+            print(f"| `{kind}` | {a['samples']} | {a['plan_s']:.2f} s | {a['peak_kB'] / 1024:.0f} MB "
+                  f"(imports {a['base_kB'] / 1024:.0f} MB) | {b['msg_s']:.1f} s | {b['peak_kB'] / 1024:.0f} MB |")
+    print()
+
+
 # --------------------------------------------------------------------------- 2./3. random motions
 def plan_batch(kind, q0, qf):
     S = qf - q0
@@ -383,6 +553,7 @@ def main():
     ap.add_argument("--repeats", type=int, default=200, help="repeats for the single-plan medians")
     ap.add_argument("--batch-repeats", type=int, default=20, help="repeats for the vectorised batch")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-budget", action="store_true", help="skip the resource-budget children (~30 s)")
     a = ap.parse_args()
     t0 = time.perf_counter()
     print("## minjerk planner benchmark\n")
@@ -391,7 +562,10 @@ def main():
           f"planner: {PLANNER_NAME}. Times: time.perf_counter, medians.\n")
     bench_single(a.repeats)
     bench_single_pose(a.repeats)
+    bench_cartesian_vs_toppra(a.repeats)
     bench_random(a.motions, a.batch_repeats, a.seed)
+    if not a.no_budget:
+        bench_budget()
     print(f"_total bench time {time.perf_counter() - t0:.1f} s_")
 
 

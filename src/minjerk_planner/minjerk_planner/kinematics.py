@@ -107,6 +107,17 @@ def _dh(theta, a, d, alpha):
     return A
 
 
+def _dh_rotation(theta, alpha):
+    """The rotation blocks of ``_dh`` (the same arithmetic), shape ``theta.shape + (3, 3)``."""
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    A = np.zeros(np.shape(theta) + (3, 3))
+    A[..., 0, 0], A[..., 0, 1], A[..., 0, 2] = ct, -st * ca, st * sa
+    A[..., 1, 0], A[..., 1, 1], A[..., 1, 2] = st, ct * ca, -ct * sa
+    A[..., 2, 1], A[..., 2, 2] = sa, ca
+    return A
+
+
 def wrap_angle(x):
     """Principal value in [-pi, pi)."""
     return (np.asarray(x, dtype=float) + np.pi) % _TWO_PI - np.pi
@@ -177,8 +188,17 @@ def _reach_geometry(pw, table):
     return r2, D2, K
 
 
-def ikine_all(T, table, q_ref=None):
-    """All 8 closed-form solutions of the poses ``T`` ``(..., 4, 4)``.
+def configuration_number(configuration) -> int:
+    """Index into CONFIGURATIONS of a configuration string (any form parse_configuration takes) or index."""
+    if isinstance(configuration, (int, np.integer)) and not isinstance(configuration, bool):
+        if not 0 <= configuration < len(CONFIGURATIONS):
+            raise ValueError(f"configuration index must be in 0..{len(CONFIGURATIONS) - 1}, got {int(configuration)}")
+        return int(configuration)
+    return CONFIGURATIONS.index(parse_configuration(configuration))
+
+
+def ikine_all(T, table, q_ref=None, configuration=None):
+    """All 8 closed-form solutions of the poses ``T`` ``(..., 4, 4)``, or one.
 
     Returns ``q`` ``(..., 8, 6)`` (principal angles, CONFIGURATIONS order, NaN
     where unreachable) and ``reachable`` ``(..., 8)`` (geometric reach only;
@@ -186,8 +206,21 @@ def ikine_all(T, table, q_ref=None):
     a rigid transform (not checked here; ``ikine`` checks). At the wrist
     singularity (|sin q5| < WRIST_SINGULAR_EPS) q4 is set to ``q_ref[..., 3]``
     (0 if None) for noflip, that plus pi for flip, and q6 takes the rest.
+
+    With ``configuration`` (a string or an index into CONFIGURATIONS) only that
+    solution is computed (the same arithmetic, one eighth of the work and
+    memory): ``q`` ``(..., 6)``, ``reachable`` ``(...)``.
     """
     _check_table(table)
+    if configuration is not None:
+        i = configuration_number(configuration)
+        q, reach = _ikine(T, table, q_ref, _ARM[i:i + 1], _ELBOW[i:i + 1], _FLIP[i:i + 1])
+        return q[..., 0, :], reach[..., 0]
+    return _ikine(T, table, q_ref, _ARM, _ELBOW, _FLIP)
+
+
+def _ikine(T, table, q_ref, _ARM, _ELBOW, _FLIP):
+    # The closed form for the configurations whose signs are given (arrays over the last axis).
     a2, a3, d3, d4 = table.a[1], table.a[2], table.d[2], table.d[3]
     rho2 = a3**2 + d4**2
     pw, R = _wrist_centre(T, table)
@@ -200,20 +233,27 @@ def ikine_all(T, table, q_ref=None):
     phi = np.arctan2(pw[..., 1], pw[..., 0])
     ex = lambda x: np.asarray(x)[..., None]  # noqa: E731  per-pose value against 8 configurations
     # Arm: X = +-sqrt(r^2 - d3^2) (right/left); elbow: v = -arm*elbow*sqrt(rho^2 - K^2).
-    th1 = np.where(_ARM > 0, ex(phi + asn), ex(phi + np.pi - asn))
+    one = _ARM.size == 1  # one configuration: take its branch instead of computing both
+    if one:
+        th1 = ex(phi + asn) if _ARM[0] > 0 else ex(phi + np.pi - asn)
+    else:
+        th1 = np.where(_ARM > 0, ex(phi + asn), ex(phi + np.pi - asn))
     X, Y = _ARM * ex(Xabs), ex(pw[..., 2])
     v, u = -_ARM * _ELBOW * ex(vabs), ex(a2 + K)
     # [X; Y] = Rot(q2) [u; v] and [K; v] = [[a3, -d4], [d4, a3]] [c3; s3].
     th2 = np.arctan2(u * Y - v * X, u * X + v * Y)
     th3 = np.arctan2(a3 * v - d4 * ex(K), a3 * ex(K) + d4 * v)
     arm = np.stack([th1, th2, th3], axis=-1)  # (..., 8, 3)
-    A = _dh(arm, table.a[:3], table.d[:3], table.alpha[:3])
-    R03 = A[..., 0, :3, :3] @ A[..., 1, :3, :3] @ A[..., 2, :3, :3]
+    A = _dh_rotation(arm, table.alpha[:3])
+    R03 = A[..., 0, :, :] @ A[..., 1, :, :] @ A[..., 2, :, :]
     R36 = np.swapaxes(R03, -1, -2) @ R[..., None, :, :]
     r02, r12, r22 = R36[..., 0, 2], R36[..., 1, 2], R36[..., 2, 2]
     ref4 = 0.0 if q_ref is None else ex(np.asarray(q_ref, dtype=float)[..., 3] + table.offset[3])
     singular = np.hypot(r02, r12) < WRIST_SINGULAR_EPS
-    th4 = np.where(_FLIP > 0, np.arctan2(-r12, -r02), np.arctan2(r12, r02))
+    if one:
+        th4 = np.arctan2(-r12, -r02) if _FLIP[0] > 0 else np.arctan2(r12, r02)
+    else:
+        th4 = np.where(_FLIP > 0, np.arctan2(-r12, -r02), np.arctan2(r12, r02))
     th4 = np.where(singular, ref4 + (_FLIP > 0) * np.pi, th4)
     c4, s4 = np.cos(th4), np.sin(th4)
     th5 = np.arctan2(-(c4 * r02 + s4 * r12), r22)
@@ -254,8 +294,23 @@ def wrap_to_limits(q, table, q_ref=None, tol=1e-9):
     return np.where(ok, best, q), ok
 
 
-def _deg(x):
-    return f"{np.rad2deg(x):.1f}"
+def limit_numbers(x, lo, hi):
+    """``x`` and its limits ``[lo, hi]`` (rad) as degree strings with enough digits that a value
+    outside the limits prints outside them (1e-6 rad beyond a limit does not print as the limit)."""
+    xd, lod, hid = (float(np.rad2deg(v)) for v in (x, lo, hi))
+    for digits in range(1, 13):
+        xs, los, his = (round(v, digits) for v in (xd, lod, hid))
+        if xs < los or xs > his:
+            break
+    whole = round(lod) == lod and round(hid) == hid
+    lims = (f"{lod:.0f}", f"{hid:.0f}") if whole else (f"{lod:.{digits}f}", f"{hid:.{digits}f}")
+    return f"{xd:.{digits}f}", *lims
+
+
+def beyond_limit_text(x, lo, hi) -> str:
+    """'-160.0001 deg, limit [-160, 160]' (see limit_numbers)."""
+    xs, los, his = limit_numbers(x, lo, hi)
+    return f"{xs} deg, limit [{los}, {his}]"
 
 
 def _limit_report(q, ok, table) -> str:
@@ -264,8 +319,8 @@ def _limit_report(q, ok, table) -> str:
     for j in np.flatnonzero(~ok):
         c = _candidates(q[j])
         gap = np.maximum(table.q_min[j] - c, c - table.q_max[j])
-        parts.append(f"joint {j + 1} = {_deg(c[np.argmin(gap)])} deg, limit "
-                     f"[{np.rad2deg(table.q_min[j]):.0f}, {np.rad2deg(table.q_max[j]):.0f}]")
+        parts.append(f"joint {j + 1} = "
+                     + beyond_limit_text(c[np.argmin(gap)], table.q_min[j], table.q_max[j]))
     return ", ".join(parts)
 
 
@@ -319,18 +374,21 @@ def ikine(T, table, configuration=None, q_near=None):
     """
     T = check_pose(T)
     q_near = np.zeros(6) if q_near is None else np.asarray(q_near, dtype=float).reshape(6)
+    if configuration is not None:  # only that solution is computed
+        conf = parse_configuration(configuration)
+        q_one, reach = ikine_all(T, table, q_ref=q_near, configuration=conf)
+        if not reach:
+            raise IKError(reach_message(T, table))
+        qw, ok = wrap_to_limits(q_one, table, q_near)
+        if not ok.all():
+            raise IKError(f"no solution within joint limits: configuration {conf} needs "
+                          + _limit_report(q_one, ok, table))
+        return qw, conf
     q_all, reach = ikine_all(T, table, q_ref=q_near)
     if not reach.any():
         raise IKError(reach_message(T, table))
     qw, ok = wrap_to_limits(q_all, table, q_near)
     feasible = ok.all(-1) & reach
-    if configuration is not None:
-        conf = parse_configuration(configuration)
-        i = CONFIGURATIONS.index(conf)
-        if not feasible[i]:
-            raise IKError(f"no solution within joint limits: configuration {conf} needs "
-                          + _limit_report(q_all[i], ok[i], table))
-        return qw[i], conf
     if not feasible.any():
         raise IKError("no solution within joint limits in any configuration: " + "; ".join(
             f"{c} needs {_limit_report(q_all[i], ok[i], table)}" for i, c in enumerate(CONFIGURATIONS)))
@@ -354,19 +412,28 @@ def ikine_path(Ts, table, configuration, q_start, check_singular=True, singular_
     Ts = np.asarray(Ts, dtype=float)
     q_start = np.asarray(q_start, dtype=float).reshape(6)
     where = where or (lambda k: f"path point {k}")
-    q_all, reach = ikine_all(Ts, table, q_ref=q_start)
-    if not reach[:, i].all():
-        k = int(np.argmin(reach[:, i]))
+    q_one, reach = ikine_all(Ts, table, q_ref=q_start, configuration=i)
+    if not reach.all():
+        k = int(np.argmin(reach))
         raise IKError(f"at {where(k)}: {reach_message(Ts[k], table, 'the pose')}")
     # Unwrap: per-step differences taken modulo 2 pi, accumulated from q_start.
-    steps = wrap_angle(np.diff(np.vstack([q_start, q_all[:, i]]), axis=0))
+    steps = wrap_angle(np.diff(np.vstack([q_start, q_one]), axis=0))
     q = q_start + np.cumsum(steps, axis=0)
+    check_path_joints(q, table, conf, where, check_singular, singular_tol)
+    return q
+
+
+def check_path_joints(q, table, configuration, where=None, check_singular=True, singular_tol=SINGULAR_TOL):
+    """Raise IKError naming the first point of the path ``q`` ``(m, 6)`` (in ``configuration``)
+    whose singularity margins drop below ``singular_tol`` or that leaves the joint limits."""
+    conf = configuration
+    where = where or (lambda k: f"path point {k}")
     # Singularity first: crossing one in a fixed configuration also shows as a limit jump.
     if check_singular:
         m = singularity_margins(q, table)
         low = m < singular_tol
         if low.any():
-            k, s = np.argwhere(low)[0]
+            k, s = (int(v) for v in np.argwhere(low)[0])
             what = ("shoulder singularity: wrist centre {:.4f} m from the plane of the joint-1 and "
                     "joint-2 axes",
                     "elbow singularity: arm stretched/folded, margin {:.2g}",
@@ -379,9 +446,7 @@ def ikine_path(Ts, table, configuration, q_start, check_singular=True, singular_
         ok = (q[k] >= table.q_min - 1e-9) & (q[k] <= table.q_max + 1e-9)
         bad = np.flatnonzero(~ok)
         raise IKError(f"at {where(k)}: configuration {conf} leaves the joint limits: " + ", ".join(
-            f"joint {j + 1} = {_deg(q[k, j])} deg, limit [{np.rad2deg(table.q_min[j]):.0f}, "
-            f"{np.rad2deg(table.q_max[j]):.0f}]" for j in bad))
-    return q
+            f"joint {j + 1} = {beyond_limit_text(q[k, j], table.q_min[j], table.q_max[j])}" for j in bad))
 
 
 def pose_from_pnoa(p, n, o, a, tol=1e-6) -> np.ndarray:
