@@ -71,6 +71,7 @@ def t_min_of_path(kind, path: CartesianPath, table):
     per_joint = pk.velocity / table.v_max
     if kind == CARTESIAN_TRIANGULAR:
         per_joint = np.maximum(per_joint, np.sqrt(pk.acceleration / table.a_max))
+        per_joint = np.maximum(per_joint, np.cbrt(pk.jerk / table.j_max))
     return float(per_joint.max()), per_joint
 
 

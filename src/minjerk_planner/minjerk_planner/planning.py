@@ -128,6 +128,17 @@ def sample_times(duration: float, dt: float) -> np.ndarray:
     return t
 
 
+def on_ns_grid(t: np.ndarray) -> np.ndarray:
+    """Sample times rounded to whole nanoseconds, as a message carries them.
+
+    The profile is evaluated at these very times, so (q, q', q'') at each knot are
+    those of the time the controller reads; evaluated at the unrounded times, a
+    knot a few microseconds from a switch time makes the controller's quintic
+    Hermite segment there inconsistent, and its jerk between the knots passes
+    the limit although the profile's does not."""
+    return np.round(np.asarray(t, dtype=float) * 1e9) / 1e9
+
+
 def with_breakpoints(t: np.ndarray, breaks, dt: float) -> np.ndarray:
     """The samples ``t`` with the profile's switch times ``breaks`` as samples.
 
@@ -212,7 +223,7 @@ def plan(req: MotionRequest, table) -> MotionPlan:
 
 def _plan_joint(kind, q0, qf, duration, dt, table, configuration) -> MotionPlan:
     S = qf - q0
-    tmin_j = timing.t_min_per_joint(kind, S, table.v_max, table.a_max)
+    tmin_j = timing.t_min_per_joint(kind, S, table.v_max, table.a_max, table.j_max)
     tmin = float(tmin_j.max())
     T = _duration(duration, tmin)
     breaks = (0.25, 0.75) if kind == profiles.MINMAX_JERK else ()
@@ -223,6 +234,7 @@ def _plan_joint(kind, q0, qf, duration, dt, table, configuration) -> MotionPlan:
     if breaks:
         t = with_breakpoints(t, T * np.array(breaks), dt)
         check_sample_count(T, dt, t.size - sample_count(T, dt))
+    t = on_ns_grid(t)
     traj = ProfileTrajectory(kind, q0, S, T)
     r = traj.at_time(t)
     pk = traj.peaks()
@@ -255,6 +267,7 @@ def _plan_cartesian(kind, q0, T0, Tf, duration, dt, table, config) -> MotionPlan
     t = sample_times(T, dt)
     if T == 0.0:
         return _at_rest(kind, q0, t, tmin_j, table, start_config)
+    t = on_ns_grid(t)
     traj = cartesian.cartesian_trajectory(kind, path, T)
     r = traj.at_time(t)
     cartesian.check_samples(path, r.q, t)
