@@ -1,11 +1,13 @@
 # Parameters of the minjerk_planner node (ros2 run minjerk_planner minjerk_planner
-#   --ros-args --params-file config/planner.yaml). Descriptions: the node's
-# PARAMETERS table (minjerk_planner/node.py). Limits and kinematics come from
-# the PUMA table, not from here.
+#   --ros-args --params-file config/planner.yaml, the path relative to the repository
+# root). The schema (types, ranges, choices, read-only) is minjerk_planner/node.py's
+# SCHEMA; `ros2 param describe /minjerk_planner <name>` shows it. Limits and kinematics
+# come from the PUMA table, not from here.
 minjerk_planner:
   ros__parameters:
     start_type_description_service: false   # rclpy built-in service nobody here uses; one entity less in the wait set
-    joint_names: [""]        # [""] = the PUMA table's joint names
-    limits_file: ""          # "" = the installed config/puma560.yaml
-    default_kind: minmax_jerk
-    sample_period: 0.01      # s; requests may ask for another (0 = this)
+    # joint_names: [...]      # read-only; not set = the PUMA table's joint names
+    # limits_file: /path.yaml # read-only; not set = the installed config/puma560.yaml
+    default_kind: minmax_jerk # changeable at run time
+    sample_period: 0.01       # s, > 0; changeable at run time; requests may ask for another (0 = this)
+    execute_timeout: 10.0     # s; how long `execute` waits for the controller to accept or refuse a goal

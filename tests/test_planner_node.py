@@ -1,5 +1,14 @@
-"""The planner node in its own process, called across processes."""
+"""The planner node in its own process, called across processes.
+
+The execute tests run against ``StandInController``, a small real rclpy
+ExecuteTrajectory server written here that follows protocol 1 of CONTRACTS.md
+(accept every goal; a start away from its state ends at once with INVALID_GOAL and
+the reason; otherwise one feedback at once, then the result). It stands in for
+ct_pid_controller's action server until that lands; after the merge these tests
+should also run against the real controller (test_execute_* in tests/test_clients_action.py).
+"""
 import math
+import time
 
 import numpy as np
 import pytest
@@ -82,28 +91,6 @@ def test_plan_paper_move_across_processes(planner, rclpy_node, start_joints, kin
     assert np.abs(qd).max(0) == pytest.approx(np.array(resp.peak_velocity), rel=0.05, abs=1e-6)
 
 
-def test_execute_publishes_trajectory(planner, rclpy_node, start_joints):
-    from std_msgs.msg import String
-    from trajectory_msgs.msg import JointTrajectory
-
-    got, kinds = [], []
-    rclpy_node.create_subscription(JointTrajectory, "/minjerk_planner/joint_trajectory", got.append, 10)
-    rclpy_node.create_subscription(String, "/minjerk_planner/trajectory_kind", kinds.append, 10)
-    cli = _client(rclpy_node)
-    fields = dict(start_joints=start_joints.tolist(), kind="min_energy", execute=True, **_paper_goal())
-    resp = _call(rclpy_node, cli, **fields)
-    # Until the planner has discovered our subscription it refuses to publish into the void.
-    while not resp.success and "nothing subscribes" in resp.message:
-        assert not got
-        spin_until(rclpy_node, lambda: False, timeout=0.2)
-        resp = _call(rclpy_node, cli, **fields)
-    assert resp.success, resp.message
-    assert spin_until(rclpy_node, lambda: got and kinds, timeout=10), "trajectory not received"
-    assert kinds[-1].data == "min_energy"
-    assert len(got[-1].points) == len(resp.trajectory.points)
-    np.testing.assert_allclose(got[-1].points[-1].positions, resp.trajectory.points[-1].positions)
-
-
 def test_start_from_joint_states(planner, rclpy_node, start_joints):
     from sensor_msgs.msg import JointState
 
@@ -148,3 +135,183 @@ def test_bad_requests_then_good(planner, rclpy_node, start_joints):
     resp = _call(rclpy_node, cli, **base)
     assert resp.success, resp.message
     assert planner.alive()
+
+
+# --------------------------------------------------------------------------- execute via the action
+class StandInController:
+    """A stand-in for ct_pid_controller's ExecuteTrajectory server (protocol 1), not the controller."""
+
+    def __init__(self, context, current, tolerance=1e-3):
+        import rclpy
+        from rclpy.action import ActionServer
+
+        from minjerk_common.names import EXECUTE_TRAJECTORY
+        from minjerk_interfaces.action import ExecuteTrajectory
+
+        self.current, self.tolerance = np.asarray(current, float), tolerance
+        self.goals = []  # (goal id hex, goal)
+        self.node = rclpy.create_node("stand_in_ct_pid_controller", context=context)
+        self.server = ActionServer(self.node, ExecuteTrajectory, EXECUTE_TRAJECTORY, self._execute)
+        self.Action = ExecuteTrajectory
+
+    def _execute(self, handle):
+        from minjerk_interfaces.msg import MotionSummary
+
+        R = self.Action.Result
+        goal = handle.request
+        gid = bytes(handle.goal_id.uuid).hex()
+        self.goals.append((gid, goal))
+        pts = goal.trajectory.points
+        away = np.abs(np.array(pts[0].positions) - self.current).max() if pts else np.inf
+        if not away <= self.tolerance:
+            handle.abort()
+            return R(error_code=R.INVALID_GOAL,
+                     error_string=f"the trajectory starts {away:.3f} rad away from the current state")
+        handle.publish_feedback(self.Action.Feedback(joint_names=list(goal.trajectory.joint_names),
+                                                     trajectory_time=0.0))
+        handle.succeed()
+        return R(error_code=R.SUCCESSFUL, summary=MotionSummary(goal_id=gid, kind=goal.kind, outcome="succeeded"))
+
+    def close(self):
+        self.server.destroy()
+        self.node.destroy_node()
+
+
+def _execute_once(node, cli, others=(), timeout=20.0, **fields):
+    """One execute request (after an idempotent probe proved the response path): never resent."""
+    import rclpy
+
+    from minjerk_interfaces.srv import PlanMotion
+
+    from minjerk_bringup import actions
+
+    ex = rclpy.executors.SingleThreadedExecutor(context=node.context)  # one executor: it owns the server's tasks
+    for n in (node, *others):
+        ex.add_node(n)
+    spin = lambda t: ex.spin_once(timeout_sec=t)  # noqa: E731
+    try:
+        actions.await_service(spin, cli, 20, probe=actions.plan_probe())
+        req = PlanMotion.Request()
+        for k, v in fields.items():
+            setattr(req, k, v)
+        return actions.call_once(spin, cli, req, timeout)
+    finally:
+        ex.shutdown(timeout_sec=0)
+
+
+@pytest.fixture
+def stand_in(rclpy_node, start_joints):
+    s = StandInController(rclpy_node.context, start_joints)
+    yield s
+    s.close()
+
+
+def test_execute_accepted_answers_with_the_goal_id(planner, rclpy_node, stand_in, start_joints):
+    from minjerk_planner.node import error_code_name  # noqa: F401 (the node's names for codes)
+
+    cli = _client(rclpy_node)
+    resp = _execute_once(rclpy_node, cli, [stand_in.node], start_joints=start_joints.tolist(), kind="min_energy",
+                         execute=True, **_paper_goal())
+    assert resp.success, resp.message
+    assert len(stand_in.goals) == 1, "the goal was sent once"
+    gid, goal = stand_in.goals[0]
+    assert resp.goal_id == gid and len(gid) == 32
+    assert goal.kind == "min_energy"
+    assert goal.trajectory.header.stamp.sec == 0 and goal.trajectory.header.stamp.nanosec == 0
+    np.testing.assert_array_equal([p.positions for p in goal.trajectory.points],
+                                  [p.positions for p in resp.trajectory.points])
+
+
+def test_execute_refused_answers_false_with_the_controllers_reason(planner, rclpy_node, stand_in, start_joints):
+    cli = _client(rclpy_node)
+    away = (start_joints + np.array([0.5, 0, 0, 0, 0, 0])).tolist()
+    resp = _execute_once(rclpy_node, cli, [stand_in.node], start_joints=away, kind="minmax_jerk", execute=True,
+                         goal_joints=start_joints.tolist())
+    assert not resp.success
+    assert "INVALID_GOAL" in resp.message and "0.500 rad away from the current state" in resp.message, resp.message
+    assert len(stand_in.goals) == 1 and resp.goal_id == stand_in.goals[0][0]
+
+
+def test_execute_with_omitted_trajectory_still_executes_all_of_it(planner, rclpy_node, stand_in, start_joints):
+    cli = _client(rclpy_node)
+    resp = _execute_once(rclpy_node, cli, [stand_in.node], start_joints=start_joints.tolist(), execute=True,
+                         omit_trajectory=True, duration=1.8, **_paper_goal())
+    assert resp.success, resp.message
+    assert len(resp.trajectory.points) == 0 and resp.duration == pytest.approx(1.8) and len(resp.peak_jerk) == 6
+    assert len(stand_in.goals[0][1].trajectory.points) == 181
+
+
+def test_execute_without_an_action_server_says_so(launch, rclpy_node, start_joints):
+    launch("minjerk_planner", "minjerk_planner", params_file=CONFIG / "planner.yaml",
+           ros_args=["-p", "execute_timeout:=1.0"])
+    cli = _client(rclpy_node)
+    resp = _execute_once(rclpy_node, cli, start_joints=start_joints.tolist(), execute=True, **_paper_goal())
+    assert not resp.success and "no action server /ct_pid_controller/execute_trajectory" in resp.message
+    assert resp.goal_id == ""
+
+
+def test_omit_trajectory(planner, rclpy_node, start_joints):
+    cli = _client(rclpy_node)
+    full = _call(rclpy_node, cli, start_joints=start_joints.tolist(), **_paper_goal())
+    lean = _call(rclpy_node, cli, start_joints=start_joints.tolist(), omit_trajectory=True, **_paper_goal())
+    assert full.success and lean.success
+    assert len(full.trajectory.points) > 0 and len(lean.trajectory.points) == 0
+    assert lean.duration == full.duration and list(lean.peak_jerk) == list(full.peak_jerk)
+
+
+# --------------------------------------------------------------------------- parameters
+def _set(node, **values):
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    cli = node.create_client(SetParameters, "/minjerk_planner/set_parameters")
+    assert spin_until(node, cli.service_is_ready, timeout=20)
+    fut = cli.call_async(SetParameters.Request(
+        parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]))
+    assert spin_until(node, fut.done, timeout=10)
+    return fut.result().results
+
+
+def _get(node, *names):
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+
+    cli = node.create_client(GetParameters, "/minjerk_planner/get_parameters")
+    assert spin_until(node, cli.service_is_ready, timeout=20)
+    fut = cli.call_async(GetParameters.Request(names=list(names)))
+    assert spin_until(node, fut.done, timeout=10)
+    return [parameter_value_to_python(v) for v in fut.result().values]
+
+
+def test_run_time_parameters_take_effect_and_bad_values_are_refused(planner, rclpy_node, start_joints):
+    cli = _client(rclpy_node)
+    base = dict(start_joints=start_joints.tolist(), goal_joints=(start_joints * 0.9).tolist(), duration=1.8)
+    assert _call(rclpy_node, cli, **base).kind == "minmax_jerk"
+    for name, value, words in [("default_kind", "bogus", "one of minmax_jerk"),
+                               ("sample_period", -0.01, "sample_period must be > 0"),
+                               ("sample_period", float("nan"), "finite"),
+                               ("joint_names", ["a"] * 6, "read-only"),
+                               ("limits_file", "/tmp/x.yaml", "read-only")]:
+        (r,) = _set(rclpy_node, **{name: value})
+        assert not r.successful and words in r.reason, (name, value, r.reason)
+    assert _get(rclpy_node, "default_kind", "sample_period") == ["minmax_jerk", 0.01]
+    assert all(r.successful for r in _set(rclpy_node, default_kind="min_energy", sample_period=0.05))
+    resp = _call(rclpy_node, cli, **base)
+    assert resp.success and resp.kind == "min_energy" and len(resp.trajectory.points) == 37
+    assert _get(rclpy_node, "default_kind", "sample_period") == ["min_energy", 0.05]
+
+
+@pytest.mark.parametrize("override, words", [
+    ("default_kind:=bogus", "default_kind must be one of"),
+    ("sample_period:=-0.01", "sample_period"),
+    ("joint_names:=[a,b]", "joint_names has 2 names"),
+    ("limits_file:=/nonexistent/puma.yaml", "limits_file"),
+])
+def test_bad_start_up_values_end_in_one_fatal_line(launch, override, words):
+    p = launch("minjerk_planner", "minjerk_planner", params_file=CONFIG / "planner.yaml", ros_args=["-p", override])
+    p.popen.wait(30)
+    out = p.output()
+    assert p.popen.returncode not in (0, None), out
+    fatal = [line for line in out.splitlines() if "FATAL" in line]
+    assert len(fatal) == 1 and "cannot start" in fatal[0] and words in fatal[0], out
+    assert "Traceback" not in out

@@ -34,10 +34,15 @@ def parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("call", help="call /minjerk_planner/plan_motion")
     add_goal_arguments(c)
-    c.add_argument("--execute", action="store_true", help="also publish the trajectory for execution")
-    c.add_argument("--wait", action="store_true", help="with --execute: wait for the motion summary and print it")
+    c.add_argument("--execute", action="store_true",
+                   help="also execute it: the planner sends the ExecuteTrajectory goal and answers with its goal id "
+                        "once the controller accepted or refused it")
+    c.add_argument("--wait", action="store_true",
+                   help="with --execute: plan, send the goal from here, follow it (progress from feedback) and print "
+                        "its result; exit status 0 only if it ends SUCCESSFUL")
+    c.add_argument("--omit-trajectory", action="store_true", help="leave the trajectory out of the response")
     c.add_argument("--json", action="store_true", help="print the response as JSON")
-    c.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the service (and motion)")
+    c.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the service, for its one answer, and (with --wait) for the controller")
 
     sub.add_parser("planner", help="start the minjerk_planner node (config/planner.yaml)")
 

@@ -8,13 +8,15 @@ import time
 
 import rclpy
 
+from minjerk_common import names
 from minjerk_interfaces.srv import PlanMotion
+
+from . import actions
 
 from .common import goal_pose
 from .offline import print_summary
 
-SERVICE = "/minjerk_planner/plan_motion"
-TRANSIENT = ("no /joint_states received yet", "nothing subscribes")
+SERVICE = names.PLAN_MOTION
 
 
 def build_request(args) -> PlanMotion.Request:
@@ -29,27 +31,24 @@ def build_request(args) -> PlanMotion.Request:
     req.kind, req.duration, req.sample_period = args.kind, args.duration, args.dt
     req.configuration = args.configuration
     req.execute = bool(getattr(args, "execute", False))
+    req.omit_trajectory = bool(getattr(args, "omit_trajectory", False))
     return req
 
 
 def call(node, req, timeout: float):
+    """One PlanMotion request and one wait for it (issue 9 \u00a75: never resent). The
+    response path is proven first with a probe that is safe to repeat."""
     cli = node.create_client(PlanMotion, SERVICE)
-    if not cli.wait_for_service(timeout_sec=timeout):
-        raise TimeoutError(f"no service {SERVICE} after {timeout} s: is the planner running (./minjerk planner)?")
+    spin = lambda t: rclpy.spin_once(node, timeout_sec=t)  # noqa: E731
     deadline = time.monotonic() + timeout
-    while True:
-        fut = cli.call_async(req)
-        rclpy.spin_until_future_complete(node, fut, timeout_sec=max(0.1, min(5.0, deadline - time.monotonic())))
-        if not fut.done():
-            cli.remove_pending_request(fut)  # a response lost to discovery: ask again
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"{SERVICE} did not answer within {timeout} s")
-            continue
-        resp = fut.result()
-        # Right after a bringup the graph is still forming: these refusals pass by themselves.
-        if resp.success or not any(m in resp.message for m in TRANSIENT) or time.monotonic() > deadline:
-            return resp
-        time.sleep(0.2)
+    try:
+        actions.await_service(spin, cli, timeout, probe=actions.plan_probe())
+    except actions.NoAnswer as e:
+        raise TimeoutError(f"{e}: is the planner running (./minjerk planner)?") from None
+    try:
+        return actions.call_once(spin, cli, req, max(0.1, deadline - time.monotonic()))
+    except actions.NoAnswer as e:
+        raise TimeoutError(f"{e} (not sent again)") from None
 
 
 def response_dict(resp) -> dict:
@@ -59,6 +58,7 @@ def response_dict(resp) -> dict:
         "peak_velocity": list(resp.peak_velocity), "peak_acceleration": list(resp.peak_acceleration),
         "peak_jerk": list(resp.peak_jerk), "configuration": resp.configuration,
         "joint_names": list(resp.trajectory.joint_names), "points": len(resp.trajectory.points),
+        "goal_id": resp.goal_id,
     }
 
 
@@ -78,7 +78,9 @@ def run(args) -> int:
         resp = call(node, req, args.timeout)
     except TimeoutError as e:
         print(f"minjerk call: {e}", file=sys.stderr)
-        return 3
+        return actions.EXIT_NO_ANSWER
+    except KeyboardInterrupt:
+        return 130
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

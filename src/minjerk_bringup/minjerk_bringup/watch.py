@@ -9,59 +9,92 @@ import time
 import numpy as np
 import rclpy
 
-from minjerk_interfaces.msg import MotionSummary, TrackingError
+from minjerk_common import names
+from minjerk_interfaces.msg import TrackingError
 
-SUMMARY_TOPIC = "/ct_pid_controller/motion_summary"
-ERROR_TOPIC = "/ct_pid_controller/tracking_error"
+from . import actions
 
-
-def summary_dict(s: MotionSummary) -> dict:
-    return {
-        "kind": s.kind, "outcome": s.outcome, "duration": s.duration, "samples": s.samples,
-        "joint_names": list(s.joint_names), "max_abs_error": list(s.max_abs_error),
-        "rms_error": list(s.rms_error), "peak_effort": list(s.peak_effort),
-        "saturation_count": [int(x) for x in s.saturation_count],
-    }
+ERROR_TOPIC = names.TRACKING_ERROR
 
 
 def execute_and_wait(node, req, args) -> int:
+    """``call --execute --wait``: plan through the service without execute, then send
+    the plan as our own ExecuteTrajectory goal and follow it by its goal id (an
+    action client only gets feedback and results of the goals it sent). Exit status:
+    0 = SUCCESSFUL, 1 = the planner or the controller refused or ended it otherwise,
+    3 = no answer in time. The goal is sent once."""
+    from rclpy.action import ActionClient
+
+    from minjerk_interfaces.action import ExecuteTrajectory
+
     from .client import call
 
-    summaries: list[MotionSummary] = []
-    node.create_subscription(MotionSummary, SUMMARY_TOPIC, summaries.append, 10)
-    req.execute = True
-    # Give discovery a moment so the summary is not missed.
-    deadline = time.monotonic() + args.timeout
-    while node.count_publishers(SUMMARY_TOPIC) == 0 and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    if node.count_publishers(SUMMARY_TOPIC) == 0:
-        print(f"minjerk call: no {SUMMARY_TOPIC} publisher: is the controller running (./minjerk bringup)?",
-              file=sys.stderr)
-        return 3
+    req.execute = False
+    req.omit_trajectory = False
+    spin = lambda t: rclpy.spin_once(node, timeout_sec=t)  # noqa: E731
+    action = ActionClient(node, ExecuteTrajectory, names.EXECUTE_TRAJECTORY)
     resp = call(node, req, args.timeout)
     if not resp.success:
         print(f"refused: {resp.message}", file=sys.stderr)
-        return 1
-    # The motion runs in sim time; allow it plenty of wall time.
-    deadline = time.monotonic() + args.timeout + 20 * resp.duration
-    while not summaries and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    if not summaries:
-        print("minjerk call: the motion summary never came", file=sys.stderr)
-        return 3
-    s = summaries[-1]
-    d = summary_dict(s)
-    d.update(t_min=resp.t_min, planned_duration=resp.duration, configuration=resp.configuration)
+        return actions.EXIT_FAILED
+    progress = _Progress(resp.duration, enabled=not args.json)
+    run = None
+    try:
+        run = actions.send_goal(action, ExecuteTrajectory.Goal(trajectory=resp.trajectory, kind=resp.kind),
+                                spin, args.timeout, on_feedback=progress)
+        if run.accepted_by_server:
+            # The motion runs in sim time; allow it plenty of wall time.
+            actions.wait_result(run, spin, args.timeout + 20 * resp.duration)
+    except actions.NoAnswer as e:
+        print(f"minjerk call: {e}", file=sys.stderr)
+        return actions.EXIT_NO_ANSWER
+    except KeyboardInterrupt:
+        if run is not None:
+            actions.cancel(run, spin)  # the goal is ours: do not leave it running
+        raise
+    finally:
+        progress.close()
+    if not run.accepted_by_server:
+        print(f"minjerk call: {run.describe()}", file=sys.stderr)
+        return actions.EXIT_FAILED
+    r = run.result
+    d = actions.summary_dict(r.summary)
+    d.update(goal_id=run.goal_id, error_code=int(r.error_code), error_code_name=actions.error_code_name(r.error_code),
+             error_string=r.error_string, t_min=resp.t_min, planned_duration=resp.duration,
+             configuration=resp.configuration, feedback_messages=run.feedback_count)
     if args.json:
         print(json.dumps(d))
     else:
-        print(f"{s.kind or 'trajectory'} {s.outcome}: {s.duration:.3f} s, {s.samples} ticks "
-              f"(T_min {resp.t_min:.4f} s)")
+        s = r.summary
+        print(f"{resp.kind} {actions.error_code_name(r.error_code)} (goal {run.goal_id}): {s.duration:.3f} s, "
+              f"{s.samples} ticks (T_min {resp.t_min:.4f} s)" + (f": {r.error_string}" if r.error_string else ""))
         print(f"  {'joint':<8} {'max|e| (mrad)':>14} {'RMS e (mrad)':>13} {'peak|tau| (N m)':>16} {'saturated':>10}")
         for i, n in enumerate(s.joint_names):
             print(f"  {n:<8} {1e3 * s.max_abs_error[i]:>14.4f} {1e3 * s.rms_error[i]:>13.4f} "
                   f"{s.peak_effort[i]:>16.2f} {s.saturation_count[i]:>10d}")
-    return 0 if s.outcome == "completed" else 1
+    return actions.EXIT_SUCCESS if r.error_code == ExecuteTrajectory.Result.SUCCESSFUL else actions.EXIT_FAILED
+
+
+class _Progress:
+    """One progress line on stderr from the goal's feedback, at most 10 updates per second."""
+
+    def __init__(self, duration: float, enabled: bool = True):
+        self.duration, self.enabled = duration, enabled and sys.stderr.isatty()
+        self._next = 0.0
+
+    def __call__(self, fb):
+        now = time.monotonic()
+        if not self.enabled or now < self._next:
+            return
+        self._next = now + 0.1
+        e = max((abs(x) for x in fb.error.positions), default=0.0)
+        t = max(fb.trajectory_time, 0.0)
+        sys.stderr.write(f"\r  t = {t:6.3f} / {self.duration:.3f} s   max|e| {1e3 * e:8.4f} mrad ")
+        sys.stderr.flush()
+
+    def close(self):
+        if self.enabled and self._next:
+            sys.stderr.write("\n")
 
 
 def run_errors(args) -> int:

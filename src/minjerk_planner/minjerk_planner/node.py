@@ -1,116 +1,272 @@
 """The ``minjerk_planner`` node: a thin ROS shell over :mod:`minjerk_planner.planning`.
 
-Service ``~/plan_motion`` (minjerk_interfaces/srv/PlanMotion) plans a motion
-from the request's start joints, or the latest ``/joint_states``; with
-``execute`` the trajectory is also published on ``~/joint_trajectory``, after
-its kind on ``~/trajectory_kind``. Bad requests get ``success = false`` and a
-message; the node keeps serving.
+Service ``/minjerk_planner/plan_motion`` (minjerk_interfaces/srv/PlanMotion) plans a
+motion from the request's start joints, or the latest ``/joint_states``. With
+``execute`` the plan is sent as an ExecuteTrajectory goal to the controller
+(``/ct_pid_controller/execute_trajectory``, the kind in the goal) and the answer comes
+once the controller accepted it (its first feedback: success + goal_id) or refused it
+(a result before any feedback: success = false + the controller's error_string), or
+after ``execute_timeout`` (success = false, the reason). ``omit_trajectory`` leaves the
+trajectory out of the response. Bad requests get ``success = false`` and a message;
+the node keeps serving.
+
+Three nodes in one process, for reasons of the executor:
+
+* ``minjerk_planner`` (this class): the parameters; spun by whoever runs the node
+  (``minjerk_common.spin.run``, or ``./minjerk bringup --single-process`` with the
+  simulator and controller on the same executor).
+* ``minjerk_planner_service``: the service and the action client, on its own
+  SingleThreadedExecutor in a thread of its own. Its callback is a coroutine, so it
+  can wait for planning (done in a small thread pool) and for the controller's answer
+  without blocking anything: rclpy's EventsExecutor cannot defer a service response,
+  and a callback that blocked the caller's executor would deadlock the single-process
+  bringup, where the controller's action server waits on that same executor.
+  Requests of several clients proceed concurrently; a long plan occupies one pool
+  thread, not the service.
+* ``_minjerk_planner_joint_states``: a depth-1 raw ``/joint_states`` subscription on a
+  node no executor spins. DDS keeps the newest sample; it is taken and deserialised
+  only when a request has no start joints, so a 1 kHz state stream costs no Python
+  work.
 """
 from __future__ import annotations
 
+import array
+import concurrent.futures
+import threading
+import time
 import traceback
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Duration
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.experimental import EventsExecutor
+from rclpy.action import ActionClient
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from minjerk_common import names
+from minjerk_common.joints import JointMismatch, vector_by_name
+from minjerk_common.params import Param, ParameterError, ParameterSet
+from minjerk_common.spin import run
+from minjerk_common.stamps import seconds_to_ns, split_ns
+from minjerk_interfaces.action import ExecuteTrajectory
 from minjerk_interfaces.srv import PlanMotion
 from puma_description import load_table
 
-from .planning import KINDS, MotionPlan, MotionRequest, PlanningError, goal_pose_of, plan
-
-PARAMETERS = {
-    "joint_names": ([""], "Joint names of the trajectory, in the PUMA table's order; [''] = the table's names."),
-    "limits_file": ("", "Path to the PUMA table (config/puma560.yaml): kinematics and joint limits; '' = the installed one."),
-    "default_kind": ("minmax_jerk", f"Profile used when a request leaves kind empty; one of {', '.join(KINDS)}."),
-    "sample_period": (0.01, "Sample period (s) of returned trajectories when a request gives 0. The controller "
-                            "interpolates between samples with quintic Hermite splines."),
-}
+from .planning import KINDS, MotionRequest, PlanningError, goal_pose_of, plan
 
 
-def to_joint_trajectory(p: MotionPlan, joint_names) -> JointTrajectory:
+def _unique(values) -> str | None:
+    dup = sorted({v for v in values if list(values).count(v) > 1})
+    if dup:
+        return f"joint_names repeat {dup}"
+    if any(not v for v in values):
+        return "joint_names has an empty name"
+    return None
+
+
+SCHEMA = (
+    Param("joint_names", None, "Joint names of the trajectories, in the PUMA table's order; not set = the "
+          "table's names.", type="string_array", read_only=True, check=_unique),
+    Param("limits_file", None, "Path to the PUMA table (config/puma560.yaml): kinematics and joint limits; "
+          "not set = the installed one.", type="string", read_only=True),
+    Param("default_kind", "minmax_jerk", "Profile used when a request leaves kind empty.", choices=KINDS),
+    Param("sample_period", 0.01, "Sample period of returned trajectories when a request gives 0. The "
+          "controller interpolates between samples with quintic Hermite splines.", unit="s",
+          range=(0.0, float("inf")), exclusive_min=True),
+    Param("execute_timeout", 10.0, "How long plan_motion with execute waits for the controller to accept "
+          "or refuse the goal (and for its action server to appear).", unit="s",
+          range=(0.0, 600.0), exclusive_min=True),
+)
+
+#: Service request queue. rclpy's default keeps 10 requests; with several clients and
+#: a plan in progress more can be waiting, and a dropped request is a lost response.
+SERVICE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+#: Planning threads: a long plan occupies one, the others keep serving.
+PLAN_WORKERS = 2
+
+
+ERROR_CODES = ("SUCCESSFUL", "INVALID_GOAL", "INVALID_JOINTS", "OLD_HEADER_TIMESTAMP", "PATH_TOLERANCE_VIOLATED",
+               "GOAL_TOLERANCE_VIOLATED", "PREEMPTED", "CANCELED", "ABORTED_STATE_TIMEOUT", "ABORTED_STATE_JUMP",
+               "ABORTED_BAD_STATE", "ABORTED_LOST_ARM")
+
+
+def error_code_name(code: int) -> str:
+    """The ExecuteTrajectory result constant's name for ``code`` (e.g. -1 -> INVALID_GOAL)."""
+    for name in ERROR_CODES:
+        if getattr(ExecuteTrajectory.Result, name) == code:
+            return name
+    return f"error code {code}"
+
+
+# The generated message classes keep their fields in slots; their __init__ checks
+# every keyword and builds a default Duration per point, which is most of the cost
+# of a 181-point message. Filling the slots directly is the least per-point Python
+# work the generated API leaves; used only if the slots are the ones expected.
+_POINT_SLOTS = {"_positions", "_velocities", "_accelerations", "_effort", "_time_from_start", "_check_fields"}
+_FAST_POINTS = (_POINT_SLOTS <= set(getattr(JointTrajectoryPoint, "__slots__", ()))
+                and {"_sec", "_nanosec", "_check_fields"} <= set(getattr(Duration, "__slots__", ())))
+
+
+def to_joint_trajectory(p, joint_names) -> JointTrajectory:
+    """The plan as a JointTrajectory (positions, velocities, accelerations; header.stamp zero)."""
     msg = JointTrajectory()
     msg.joint_names = list(joint_names)
-    ns = np.round(p.time * 1e9).astype(np.int64)
-    sec, nsec = np.divmod(ns, 1_000_000_000)
-    # One constructor call per point is the floor with the public message API;
-    # tolist() and zip keep the rest of the loop out of numpy scalars.
-    msg.points = [
-        JointTrajectoryPoint(positions=q, velocities=qd, accelerations=qdd,
-                             time_from_start=Duration(sec=s, nanosec=n))
-        for q, qd, qdd, s, n in zip(p.q.tolist(), p.qd.tolist(), p.qdd.tolist(), sec.tolist(), nsec.tolist())
-    ]
+    sec, nsec = split_ns(seconds_to_ns(p.time))
+    rows = zip(p.q.tolist(), p.qd.tolist(), p.qdd.tolist(), sec.tolist(), nsec.tolist())
+    if not _FAST_POINTS:
+        msg.points = [JointTrajectoryPoint(positions=q, velocities=qd, accelerations=qdd,
+                                           time_from_start=Duration(sec=s, nanosec=n))
+                      for q, qd, qdd, s, n in rows]
+        return msg
+    new_point, new_duration, doubles = JointTrajectoryPoint.__new__, Duration.__new__, array.array
+    points = []
+    for q, qd, qdd, s, n in rows:
+        d = new_duration(Duration)
+        d._check_fields, d._sec, d._nanosec = False, s, n
+        pt = new_point(JointTrajectoryPoint)
+        pt._check_fields = False
+        pt._positions, pt._velocities, pt._accelerations = doubles("d", q), doubles("d", qd), doubles("d", qdd)
+        pt._effort, pt._time_from_start = doubles("d"), d
+        points.append(pt)
+    msg.points = points
     return msg
 
 
-class PlannerNode(Node):
-    def __init__(self):
-        super().__init__("minjerk_planner")
-        for name, (default, text) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(description=text))
-        self.table = load_table(self.get_parameter("limits_file").value or None)
-        names = [n for n in self.get_parameter("joint_names").value if n]
-        self.joint_names = tuple(names) if names else self.table.joint_names
-        if len(self.joint_names) != self.table.n:
-            raise ValueError(f"joint_names has {len(self.joint_names)} names; the arm has {self.table.n} joints")
-        self.default_kind = self.get_parameter("default_kind").value
-        if self.default_kind not in KINDS:
-            raise ValueError(f"default_kind {self.default_kind!r} is not one of {', '.join(KINDS)}")
-        self.sample_period = float(self.get_parameter("sample_period").value)
-        if not self.sample_period > 0:
-            raise ValueError(f"sample_period must be positive, got {self.sample_period}")
-        self._latest: np.ndarray | None = None
-        self.create_subscription(JointState, "/joint_states", self._on_joint_states, 10)
-        self.traj_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory", 10)
-        self.kind_pub = self.create_publisher(String, "~/trajectory_kind", 10)
-        self.create_service(PlanMotion, "~/plan_motion", self._on_plan)
-        self.get_logger().info(
-            f"serving {self.resolve_service_name('~/plan_motion')}; table {self.table.source}; "
-            f"default kind {self.default_kind}, sample period {self.sample_period} s")
+class JointStateReader:
+    """The newest ``/joint_states``, read on demand (see the module docstring)."""
 
-    def _on_joint_states(self, msg: JointState):
-        idx = {n: i for i, n in enumerate(msg.name)}
-        if all(n in idx for n in self.joint_names) and len(msg.position) == len(msg.name):
-            self._latest = np.array([msg.position[idx[n]] for n in self.joint_names])
+    def __init__(self, context, joint_names):
+        self.joint_names = tuple(joint_names)
+        self.node = rclpy.create_node("_minjerk_planner_joint_states", context=context,
+                                      start_parameter_services=False, enable_rosout=False)
+        qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+        self.sub = self.node.create_subscription(JointState, names.JOINT_STATES, lambda _m: None, qos, raw=True)
+        self._last: bytes | None = None
+        self._lock = threading.Lock()
 
-    def _request(self, req) -> MotionRequest:
-        pose = goal_pose_of(req.goal_p, req.goal_n, req.goal_o, req.goal_a,
-                            names=("goal_p", "goal_n", "goal_o", "goal_a"))
-        if len(req.start_joints):
-            start = np.asarray(req.start_joints)
-        elif self._latest is not None:
-            start = self._latest
-        else:
-            raise PlanningError("no start joints in the request and no /joint_states received yet")
-        return MotionRequest(
-            start_joints=start,
-            kind=req.kind or self.default_kind,
-            sample_period=req.sample_period or self.sample_period,
-            goal_joints=np.asarray(req.goal_joints) if len(req.goal_joints) else None,
-            goal_pose=None if pose is None else tuple(np.asarray(v) for v in pose),
-            duration=req.duration,
-            configuration=req.configuration,
-        )
-
-    def _on_plan(self, req, resp):
+    def latest(self) -> np.ndarray | None:
+        """Our joints' positions from the newest message, or None if none came yet."""
+        with self._lock:
+            while True:  # depth 1: at most one waits, but drain to be sure it is the newest
+                taken = self.sub.handle.take_message(self.sub.msg_type, True)
+                if taken is None:
+                    break
+                self._last = taken[0]
+            data = self._last
+        if data is None:
+            return None
+        msg = deserialize_message(data, JointState)
         try:
-            p = plan(self._request(req), self.table)
+            return vector_by_name(msg.name, msg.position, self.joint_names, "/joint_states position")
+        except JointMismatch as e:
+            raise PlanningError(f"the latest /joint_states cannot give the start: {e}") from None
+
+    def close(self):
+        self.node.destroy_node()
+
+
+class PlanService:
+    """The plan_motion service and the ExecuteTrajectory client on their own executor thread."""
+
+    def __init__(self, owner: "PlannerNode"):
+        self.owner = owner
+        self.node = rclpy.create_node(f"{names.PLANNER_NODE}_service", context=owner.context,
+                                      start_parameter_services=False)
+        self.log = owner.get_logger()
+        self.pool = concurrent.futures.ThreadPoolExecutor(PLAN_WORKERS, thread_name_prefix="minjerk_plan")
+        self.executor = SingleThreadedExecutor(context=owner.context)
+        # Reentrant: while one request's coroutine waits, the executor must still run
+        # other requests, the action client's responses and the timers (the default
+        # mutually exclusive group would hold them all until the first one returned).
+        self.group = ReentrantCallbackGroup()
+        self.action = ActionClient(self.node, ExecuteTrajectory, names.EXECUTE_TRAJECTORY, callback_group=self.group)
+        self.service = self.node.create_service(PlanMotion, names.PLAN_MOTION, self._on_plan,
+                                                qos_profile=SERVICE_QOS, callback_group=self.group)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, name="minjerk_planner_service", daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while not self._stop.is_set() and self.owner.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.1)
+            except rclpy.executors.ExternalShutdownException:
+                break
+            except Exception as e:  # noqa: BLE001 - the service must survive one bad turn
+                if self._stop.is_set() or not self.owner.context.ok():
+                    break
+                self.log.error(f"plan_motion executor: {type(e).__name__}: {e}")
+
+    def close(self):
+        self._stop.set()
+        self.executor.wake()
+        self.thread.join(timeout=2.0)
+        self.executor.shutdown(timeout_sec=0)
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        self.action.destroy()
+        self.node.destroy_node()
+
+    # ------------------------------------------------------------------ awaitables
+    def _in_pool(self, fn, *args) -> Future:
+        """An rclpy Future for ``fn(*args)`` run in the planning pool."""
+        fut = Future(executor=self.executor)
+
+        def done(cf):
+            try:
+                fut.set_result(cf.result())
+            except BaseException as e:  # noqa: BLE001 - handed to the awaiting coroutine
+                fut.set_exception(e)
+            self.executor.wake()  # the awaiting task is resumed on the executor's next turn
+
+        self.pool.submit(fn, *args).add_done_callback(done)
+        return fut
+
+    def _after(self, seconds: float, fut: Future | None = None, value=None):
+        """(future, timer): the future is done with ``value`` after ``seconds`` unless
+        something else settled it first; cancel the timer when it is not needed."""
+        fut = fut if fut is not None else Future(executor=self.executor)
+        timer = None
+
+        def fire():
+            self.node.destroy_timer(timer)
+            if not fut.done():
+                fut.set_result(value)
+
+        timer = self.node.create_timer(max(seconds, 1e-6), fire, callback_group=self.group)
+        return fut, timer
+
+    def _sleep(self, seconds: float) -> Future:
+        return self._after(seconds)[0]
+
+    # ------------------------------------------------------------------ the service
+    async def _on_plan(self, req, resp):
+        owner = self.owner
+        if not (len(req.goal_joints) or len(req.goal_p) or len(req.goal_n) or len(req.goal_o) or len(req.goal_a)):
+            # what clients send to check that responses reach them: answered at once, not logged
+            resp.success, resp.message = False, "no goal: give goal_joints or goal_p, goal_n, goal_o, goal_a"
+            return resp
+        try:
+            mreq = owner.motion_request(req)
+            want_msg = bool(req.execute or not req.omit_trajectory)
+            p, traj = await self._in_pool(owner.plan_and_build, mreq, want_msg)
         except PlanningError as e:
             resp.success, resp.message = False, str(e)
-            self.get_logger().warning(f"plan refused: {e}")
+            self.log.warning(f"plan refused: {e}")
             return resp
-        except Exception as e:  # a bug must not take the service down
+        except Exception as e:  # noqa: BLE001 - a bug must not take the service down
             resp.success, resp.message = False, f"internal error: {type(e).__name__}: {e}"
-            self.get_logger().error(f"plan failed: {traceback.format_exc()}")
+            self.log.error(f"plan failed: {traceback.format_exc()}")
             return resp
         resp.success, resp.message, resp.kind = True, p.message, p.kind
-        resp.trajectory = to_joint_trajectory(p, self.joint_names)
+        if not req.omit_trajectory:
+            resp.trajectory = traj
         resp.duration, resp.t_min = float(p.duration), float(p.t_min)
         resp.t_min_per_joint = p.t_min_per_joint.tolist()
         resp.peak_velocity = p.peak_velocity.tolist()
@@ -118,34 +274,109 @@ class PlannerNode(Node):
         resp.peak_jerk = p.peak_jerk.tolist()
         resp.configuration = p.configuration
         if req.execute:
-            if self.traj_pub.get_subscription_count() == 0:
-                resp.success = False
-                resp.message = (f"planned, but nothing subscribes to {self.traj_pub.topic_name} yet, so nothing "
-                                "would execute it: is the controller running? (not published)")
-                return resp
-            self.kind_pub.publish(String(data=p.kind))
-            self.traj_pub.publish(resp.trajectory)
-            resp.message += "; published for execution"
+            ok, goal_id, text = await self._execute(traj, p.kind)
+            resp.success, resp.goal_id = ok, goal_id
+            resp.message = f"{p.message}; {text}" if p.message else text
         return resp
+
+    async def _execute(self, traj: JointTrajectory, kind: str):
+        """Send the goal; (success, goal_id, message) once the controller accepted or refused it
+        (protocol 1 of CONTRACTS.md: first feedback = accepted, a result before any = refused)."""
+        timeout = self.owner.params.execute_timeout
+        t_end = time.monotonic() + timeout
+        while not self.action.server_is_ready():
+            if time.monotonic() > t_end:
+                return False, "", (f"planned, but no action server {names.EXECUTE_TRAJECTORY} after "
+                                   f"{timeout:g} s: is the controller running? (not executed)")
+            await self._sleep(0.05)
+        answer = Future(executor=self.executor)
+
+        def settle(*value):
+            if not answer.done():
+                answer.set_result(value)
+
+        def on_goal_response(f):
+            handle = f.result()
+            if not handle.accepted:
+                settle("rejected", handle.goal_id)
+                return
+            handle.get_result_async().add_done_callback(
+                lambda r: settle("result", handle.goal_id, r.result().result))
+
+        sent = self.action.send_goal_async(ExecuteTrajectory.Goal(trajectory=traj, kind=kind),
+                                           feedback_callback=lambda fb: settle("accepted", fb.goal_id))
+        sent.add_done_callback(on_goal_response)
+        _, timer = self._after(t_end - time.monotonic(), answer, ("timeout", None))
+        what, uuid, *result = await answer
+        self.node.destroy_timer(timer)
+        goal_id = bytes(uuid.uuid).hex() if uuid is not None else ""
+        if what == "accepted":
+            return True, goal_id, f"executing: goal {goal_id} accepted by the controller"
+        if what == "rejected":
+            return False, "", f"planned, but the controller rejected goal {goal_id} (not executed)"
+        if what == "timeout":
+            return False, goal_id, (f"planned and sent, but the controller neither accepted nor refused the goal "
+                                    f"within {timeout:g} s (it may still run it: check the goal status)")
+        result = result[0]
+        if result.error_code == ExecuteTrajectory.Result.SUCCESSFUL:
+            return True, goal_id, f"executed: goal {goal_id} succeeded"
+        return False, goal_id, (f"planned, but the controller refused goal {goal_id} "
+                                f"({error_code_name(result.error_code)}): {result.error_string}")
+
+
+class PlannerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(names.PLANNER_NODE, **kwargs)
+        self.params = ParameterSet(self, SCHEMA)
+        try:
+            self.table = load_table(self.params.limits_file)
+        except Exception as e:  # noqa: BLE001 - any unreadable table is a start-up error
+            raise ParameterError(f"parameter limits_file {self.params.limits_file!r}: cannot load the PUMA "
+                                 f"table: {type(e).__name__}: {e}") from None
+        names_ = self.params.joint_names
+        self.joint_names = tuple(names_) if names_ is not None else tuple(self.table.joint_names)
+        if len(self.joint_names) != self.table.n:
+            raise ParameterError(f"parameter joint_names has {len(self.joint_names)} names; the arm has "
+                                 f"{self.table.n} joints")
+        self.state = JointStateReader(self.context, self.joint_names)
+        self.service = PlanService(self)
+        self.get_logger().info(
+            f"serving {names.PLAN_MOTION}; table {self.table.source}; default kind {self.params.default_kind}, "
+            f"sample period {self.params.sample_period} s; execute via {names.EXECUTE_TRAJECTORY}")
+
+    def motion_request(self, req) -> MotionRequest:
+        pose = goal_pose_of(req.goal_p, req.goal_n, req.goal_o, req.goal_a,
+                            names=("goal_p", "goal_n", "goal_o", "goal_a"))
+        if len(req.start_joints):
+            start = np.asarray(req.start_joints)
+        else:
+            start = self.state.latest()
+            if start is None:
+                raise PlanningError("no start joints in the request and no /joint_states received yet")
+        return MotionRequest(
+            start_joints=start,
+            kind=req.kind or self.params.default_kind,
+            sample_period=req.sample_period or self.params.sample_period,
+            goal_joints=np.asarray(req.goal_joints) if len(req.goal_joints) else None,
+            goal_pose=None if pose is None else tuple(np.asarray(v) for v in pose),
+            duration=req.duration,
+            configuration=req.configuration,
+        )
+
+    def plan_and_build(self, mreq: MotionRequest, want_msg: bool):
+        """Plan, and build the message if it is wanted (runs in a planning thread)."""
+        p = plan(mreq, self.table)
+        return p, (to_joint_trajectory(p, self.joint_names) if want_msg else None)
+
+    def close(self):
+        self.service.close()
+        self.state.close()
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlannerNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        # spin_once in a loop: EventsExecutor.spin() (rclpy 7.1) does not return on SIGINT.
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    import sys
+
+    sys.exit(run(lambda: PlannerNode(), names.PLANNER_NODE, args))
 
 
 if __name__ == "__main__":
