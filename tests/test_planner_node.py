@@ -288,12 +288,14 @@ def test_run_time_parameters_take_effect_and_bad_values_are_refused(planner, rcl
     base = dict(start_joints=start_joints.tolist(), goal_joints=(start_joints * 0.9).tolist(), duration=1.8)
     assert _call(rclpy_node, cli, **base).kind == "minmax_jerk"
     for name, value, words in [("default_kind", "bogus", "one of minmax_jerk"),
-                               ("sample_period", -0.01, "sample_period must be > 0"),
-                               ("sample_period", float("nan"), "finite"),
+                               ("sample_period", -0.01, "sample_period"),
+                               ("sample_period", 0.0, "sample_period"),
+                               ("sample_period", float("nan"), "sample_period"),
                                ("joint_names", ["a"] * 6, "read-only"),
                                ("limits_file", "/tmp/x.yaml", "read-only")]:
         (r,) = _set(rclpy_node, **{name: value})
         assert not r.successful and words in r.reason, (name, value, r.reason)
+        assert name != "sample_period" or "range" in r.reason or "must be" in r.reason or "finite" in r.reason
     assert _get(rclpy_node, "default_kind", "sample_period") == ["minmax_jerk", 0.01]
     assert all(r.successful for r in _set(rclpy_node, default_kind="min_energy", sample_period=0.05))
     resp = _call(rclpy_node, cli, **base)
@@ -301,14 +303,18 @@ def test_run_time_parameters_take_effect_and_bad_values_are_refused(planner, rcl
     assert _get(rclpy_node, "default_kind", "sample_period") == ["min_energy", 0.05]
 
 
-@pytest.mark.parametrize("override, words", [
-    ("default_kind:=bogus", "default_kind must be one of"),
-    ("sample_period:=-0.01", "sample_period"),
-    ("joint_names:=[a,b]", "joint_names has 2 names"),
-    ("limits_file:=/nonexistent/puma.yaml", "limits_file"),
+@pytest.mark.parametrize("line, words", [
+    ("default_kind: bogus", "default_kind must be one of"),
+    ("sample_period: -0.01", "sample_period"),
+    ("sample_period: .nan", "sample_period"),
+    ("joint_names: [a, b]", "joint_names has 2 names"),
+    ("joint_names: [a, b, c, d, e, a]", "joint_names repeat"),
+    ("limits_file: /nonexistent/puma.yaml", "limits_file"),
 ])
-def test_bad_start_up_values_end_in_one_fatal_line(launch, override, words):
-    p = launch("minjerk_planner", "minjerk_planner", params_file=CONFIG / "planner.yaml", ros_args=["-p", override])
+def test_bad_start_up_values_end_in_one_fatal_line(launch, tmp_path, line, words):
+    params = tmp_path / "planner.yaml"
+    params.write_text(CONFIG.joinpath("planner.yaml").read_text() + f"    {line}\n")
+    p = launch("minjerk_planner", "minjerk_planner", params_file=params)
     p.popen.wait(30)
     out = p.output()
     assert p.popen.returncode not in (0, None), out
