@@ -1,9 +1,17 @@
 """``./minjerk reproduce`` (what ``make demo`` runs): the paper's Section 6 experiment.
 
 Brings the suite up (simulator, controller, planner as processes), then for
-each kind: resets the arm to the start pose, plans T = 1.8 s through the real
-planner service, executes it under the computed-torque/PID controller, and
-records every topic. Writes the paper's Figures 1-5, ``results.json``,
+each kind: resets the arm to the start pose, plans T = 1.8 s with the planner
+core, executes it as an ExecuteTrajectory goal of the computed-torque/PID
+controller, stamped to start a fixed sim-time delay after the hold (protocol 2
+of CONTRACTS.md, so every motion starts on a known tick), and records every
+topic. The per-joint statistics are the ones the controller reports in the goal's
+result; the recorded error stream adds only what the controller does not
+measure (joint 2 in the first and last 20 % of the motion and in the hold, and
+Figure 5). ``results.json`` records the parameters each node runs with, asked
+from the nodes (rcl_interfaces GetParameters). SIGINT/SIGTERM stop the run
+between two ticks: the running goal is canceled and the results of the motions
+already done are written. Writes the paper's Figures 1-5, ``results.json``,
 ``results.csv`` and an MCAP recording, prints the table, and says whether the
 paper's claim held on this plant.
 """
@@ -34,6 +42,15 @@ CONFIGURATION = "right up flip"
 JOINT = 1  # joint 2, the paper's representative joint
 # Fraction of T at each end that counts as "the start" and "the end" of a motion.
 END_WINDOW = 0.2
+# Each motion starts this long (sim time) after the hold that follows the reset:
+# long enough for the goal to be accepted before that tick, at any real-time factor seen.
+START_DELAY_NS = 500_000_000
+SIM_TICK_NS = 1_000_000
+NODES = ("puma_sim", "ct_pid_controller", "minjerk_planner")
+
+
+class Interrupted(Exception):
+    """SIGINT/SIGTERM arrived; the run stops between two ticks."""
 
 
 def start_joints(table):
@@ -52,8 +69,8 @@ class Session:
         ("/effort_command", "sensor_msgs.msg", "JointState"),
         ("/clock", "rosgraph_msgs.msg", "Clock"),
         ("/robot_description", "std_msgs.msg", "String"),
-        ("/minjerk_planner/joint_trajectory", "trajectory_msgs.msg", "JointTrajectory"),
-        ("/minjerk_planner/trajectory_kind", "std_msgs.msg", "String"),
+        ("/ct_pid_controller/joint_trajectory", "trajectory_msgs.msg", "JointTrajectory"),
+        ("/ct_pid_controller/execute_trajectory/_action/status", "action_msgs.msg", "GoalStatusArray"),
         ("/ct_pid_controller/tracking_error", "minjerk_interfaces.msg", "TrackingError"),
         ("/ct_pid_controller/motion_summary", "minjerk_interfaces.msg", "MotionSummary"),
         ("/diagnostics", "diagnostic_msgs.msg", "DiagnosticArray"),
@@ -61,13 +78,18 @@ class Session:
         ("/parameter_events", "rcl_interfaces.msg", "ParameterEvent"),
     )
 
-    def __init__(self, recorder):
+    #: the goals this session sends, written into the recording as they are sent
+    GOAL_TOPIC = "/minjerk_reproduce/goal_trajectory"
+
+    def __init__(self, recorder, stop=None):
         import importlib
 
         import rclpy
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.serialization import deserialize_message
 
+        from minjerk_common import names
+        from minjerk_common.stamps import to_ns
         from minjerk_interfaces.msg import MotionSummary, TrackingError
         from minjerk_interfaces.srv import PlanMotion, Reset
 
@@ -82,9 +104,11 @@ class Session:
         self.executor = EventsExecutor()
         self.executor.add_node(self.node)
         self.recorder = recorder
+        self.stop = stop
         self.errors: list = []  # (stamp, trajectory_time, e (6,), tau (6,), saturated (6,))
         self.summaries: list = []
         self.last_stamp = -1.0
+        self.last_stamp_ns = -1
         deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -105,81 +129,113 @@ class Session:
                 if topic == "/ct_pid_controller/tracking_error":
                     m = deserialize_message(data, TrackingError)
                     stamp = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
-                    self.last_stamp = stamp
+                    self.last_stamp, self.last_stamp_ns = stamp, to_ns(m.header.stamp)
                     self.errors.append((stamp, m.trajectory_time, np.array(m.position_error),
                                         np.array(m.commanded_effort), np.array(m.saturated, bool)))
                 elif topic == "/ct_pid_controller/motion_summary":
                     self.summaries.append(deserialize_message(data, MotionSummary))
 
             self._subs.append(self.node.create_subscription(cls, topic, cb, qos, raw=True))
-        self.reset_cli = self.node.create_client(Reset, "/puma_sim/reset")
-        self.plan_cli = self.node.create_client(PlanMotion, "/minjerk_planner/plan_motion")
-        self.PlanMotion, self.Reset = PlanMotion, Reset
-        self._graph_ready = False
+        if recorder is not None:
+            from trajectory_msgs.msg import JointTrajectory
+
+            recorder.add_topic(self.GOAL_TOPIC, type_name_of(JointTrajectory))
+        from rclpy.action import ActionClient
+
+        from minjerk_interfaces.action import ExecuteTrajectory
+
+        self.reset_cli = self.node.create_client(Reset, names.SIM_RESET)
+        self.plan_cli = self.node.create_client(PlanMotion, names.PLAN_MOTION)
+        self.action = ActionClient(self.node, ExecuteTrajectory, names.EXECUTE_TRAJECTORY)
+        self.PlanMotion, self.Reset, self.ExecuteTrajectory = PlanMotion, Reset, ExecuteTrajectory
+        self.running = None  # the GoalRun in progress
 
     def spin_until(self, predicate, timeout, what, bringup=None):
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"timed out after {timeout:.0f} s waiting for {what}")
-            if bringup is not None and bringup.dead() is not None:
-                from .bringup import why
+        from . import actions
 
-                raise RuntimeError(why(bringup.dead()))
-            self.executor.spin_once(timeout_sec=0.01)
+        try:
+            actions.spin_until(self._spin, predicate, timeout, what, lambda: self._alive(bringup))
+        except actions.NoAnswer:
+            raise TimeoutError(f"timed out after {timeout:.0f} s waiting for {what}") from None
 
-    def call(self, client, request, timeout, bringup, attempts=3):
-        """A service call that survives DDS's discovery race: a response can be lost
-        when the server has not yet matched this client's reader, so an unanswered
-        (idempotent) request is sent again."""
-        for attempt in range(attempts):
-            fut = client.call_async(request)
-            try:
-                self.spin_until(fut.done, timeout / attempts, f"{client.srv_name}", bringup)
-                return fut.result()
-            except TimeoutError:
-                client.remove_pending_request(fut)
-                if attempt == attempts - 1:
-                    raise
+    def _spin(self, timeout):
+        self.executor.spin_once(timeout_sec=timeout)
 
-    def wait_for_controller(self, bringup, margin=1.0):
-        """Until the controller subscribes to the planner's trajectory topic (as this
-        node sees the graph), plus ``margin`` s for the planner to see it too: a
-        trajectory published before the two have matched is lost (volatile QoS)."""
-        if self._graph_ready:
-            return
-        topic = "/minjerk_planner/joint_trajectory"
+    def _alive(self, bringup):
+        if self.stop is not None and self.stop.is_set():
+            raise Interrupted()
+        if bringup is not None and bringup.dead() is not None:
+            from .bringup import why
 
-        def matched():
-            subs = self.node.get_subscriptions_info_by_topic(topic)
-            pubs = self.node.get_publishers_info_by_topic(topic)
-            return (any(i.node_name == "ct_pid_controller" for i in subs)
-                    and any(i.node_name == "minjerk_planner" for i in pubs))
+            raise RuntimeError(why(bringup.dead()))
 
-        self.spin_until(matched, 30, f"the controller to subscribe to {topic}", bringup)
-        t_ready = time.monotonic() + margin
-        self.spin_until(lambda: time.monotonic() > t_ready, margin + 5, "discovery", bringup)
-        self._graph_ready = True
+    def call(self, client, request, timeout, bringup):
+        """One request, one wait (idempotent requests only: the response path is proven
+        by the first reset after start-up, see ``wait_ready``)."""
+        from . import actions
 
-    def execute(self, request, bringup, timeout=30):
-        """Plan with execute once the controller listens. The planner refuses to
-        publish while nothing subscribes; a lost response is fetched again without
-        executing (planning is deterministic), never by resending the execute."""
-        self.wait_for_controller(bringup)
-        deadline = time.monotonic() + timeout
-        while True:
-            request.execute = True
-            try:
-                resp = self.call(self.plan_cli, request, timeout, bringup, attempts=1)
-            except TimeoutError:
-                request.execute = False
-                resp = self.call(self.plan_cli, request, timeout, bringup)
-                request.execute = True
-                return resp
-            if resp.success or "nothing subscribes" not in resp.message or time.monotonic() > deadline:
-                return resp
-            t_retry = time.monotonic() + 0.2
-            self.spin_until(lambda: time.monotonic() > t_retry, 5, "discovery", bringup)
+        try:
+            return actions.call_once(self._spin, client, request, timeout, lambda: self._alive(bringup))
+        except actions.NoAnswer as e:
+            raise TimeoutError(str(e)) from None
+
+    def wait_ready(self, bringup, timeout=60):
+        """Until the sim, the controller's action server and the planner are up and the
+        controller ticks."""
+        self.spin_until(lambda: self.reset_cli.service_is_ready() and self.action.server_is_ready()
+                        and self.last_stamp >= 0, timeout, "the simulator, controller and planner", bringup)
+
+    def execute(self, trajectory, kind, bringup, timeout):
+        """Send ``trajectory`` as one ExecuteTrajectory goal and wait for its result: the
+        GoalRun (error code, error string, the motion's statistics). Never sent twice."""
+        from . import actions
+
+        if self.recorder is not None:
+            from rclpy.serialization import serialize_message
+
+            self.recorder.write(self.GOAL_TOPIC, serialize_message(trajectory), time.time_ns())
+        alive = lambda: self._alive(bringup)  # noqa: E731
+        try:
+            run = actions.send_goal(self.action, self.ExecuteTrajectory.Goal(trajectory=trajectory, kind=kind),
+                                    self._spin, 30, alive)
+            self.running = run
+            if run.accepted_by_server:
+                actions.wait_result(run, self._spin, timeout, alive)
+        except actions.NoAnswer as e:
+            raise TimeoutError(str(e)) from None
+        self.running = None
+        return run
+
+    def cancel_running(self):
+        from . import actions
+
+        if self.running is not None:
+            actions.cancel(self.running, self._spin, 3.0)
+            self.running = None
+
+    def node_parameters(self, node_name, bringup=None, timeout=10.0) -> dict:
+        """Every parameter ``node_name`` runs with, asked from the node itself."""
+        from rcl_interfaces.srv import GetParameters, ListParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        from minjerk_common.names import parameter_service
+
+        lc = self.node.create_client(ListParameters, parameter_service(node_name, "list"))
+        gc = self.node.create_client(GetParameters, parameter_service(node_name, "get"))
+        try:
+            self.spin_until(lambda: lc.service_is_ready() and gc.service_is_ready(), timeout,
+                            f"the parameter services of {node_name}", bringup)
+            listed = self.call(lc, ListParameters.Request(), timeout, bringup).result.names
+            wanted = sorted(n for n in listed if n not in ("start_type_description_service",))
+            values = self.call(gc, GetParameters.Request(names=wanted), timeout, bringup).values
+        finally:
+            self.node.destroy_client(lc)
+            self.node.destroy_client(gc)
+        out = {}
+        for name, v in zip(wanted, values):
+            py = parameter_value_to_python(v)
+            out[name] = list(py) if isinstance(py, (list, tuple)) or hasattr(py, "tolist") else py
+        return out
 
     def close(self):
         self.executor.remove_node(self.node)
@@ -187,8 +243,16 @@ class Session:
         self.rclpy.try_shutdown()
 
 
-def run_kind(s: Session, kind, q0, args, bringup, log):
-    """Reset to the start, plan and execute ``kind``, hold; return the response and its error window."""
+def run_kind(s: Session, kind, q0, args, bringup, log, planned=None):
+    """Reset to the start, plan ``kind`` with the core (unless ``planned`` is given), execute
+    it as one goal stamped to start START_DELAY_NS after the hold, hold; returns the
+    response-like plan, the result's MotionSummary, its error window and the end time."""
+    from minjerk_common.stamps import set_ns
+    from minjerk_planner.node import to_joint_trajectory
+    from puma_description import load_table
+
+    from . import actions
+
     req = s.Reset.Request(positions=q0.tolist())
     r = s.call(s.reset_cli, req, 20, bringup)
     if not r.success:
@@ -196,69 +260,75 @@ def run_kind(s: Session, kind, q0, args, bringup, log):
     # Let the controller see the reset and settle on the new hold (sim time).
     t_reset = s.last_stamp
     s.spin_until(lambda: s.last_stamp >= t_reset + 0.05, 30, "the controller to hold the start pose", bringup)
-    n_summaries = len(s.summaries)
+    if planned is None:
+        planned = plan_kind(kind, q0, args, load_table())
     first_error = len(s.errors)
-    plan = s.PlanMotion.Request(goal_p=list(PAPER_GOAL["p"]), goal_n=list(PAPER_GOAL["n"]),
-                                goal_o=list(PAPER_GOAL["o"]), goal_a=list(PAPER_GOAL["a"]),
-                                kind=kind, duration=args.duration, sample_period=args.dt,
-                                configuration=CONFIGURATION, start_joints=q0.tolist(), execute=True)
-    resp = s.execute(plan, bringup)
-    if not resp.success:
-        raise RuntimeError(f"the planner refused {kind}: {resp.message}")
-    s.spin_until(lambda: len(s.summaries) > n_summaries, 60 + 30 * resp.duration,
-                 f"the motion summary of {kind}", bringup)
-    summary = s.summaries[-1]
+    traj = to_joint_trajectory(planned, planned.joint_names)
+    start_ns = (s.last_stamp_ns + START_DELAY_NS) // SIM_TICK_NS * SIM_TICK_NS
+    set_ns(traj.header.stamp, start_ns)
+    run = s.execute(traj, kind, bringup, 60 + 30 * planned.duration)
+    if run.error_code != s.ExecuteTrajectory.Result.SUCCESSFUL:
+        raise RuntimeError(f"{kind}: {run.describe()}")
+    summary = run.result.summary
     t_end = summary.header.stamp.sec + 1e-9 * summary.header.stamp.nanosec
     s.spin_until(lambda: s.last_stamp >= t_end + args.hold, 60, f"the {args.hold} s hold after {kind}", bringup)
     window = s.errors[first_error:]
-    log(f"  {kind:<28} T = {resp.duration:.3f} s (T_min {resp.t_min:.3f} s), outcome {summary.outcome}, "
-        f"max|e2| while moving {1e3 * summary.max_abs_error[JOINT]:.3f} mrad")
-    return resp, summary, window, t_end
+    log(f"  {kind:<28} T = {planned.duration:.3f} s (T_min {planned.t_min:.3f} s), goal {run.goal_id} "
+        f"{actions.error_code_name(run.error_code)}, max|e2| while moving {1e3 * summary.max_abs_error[JOINT]:.3f} mrad")
+    return planned, summary, window, t_end
 
 
-def metrics(kind, resp, summary, window, t_end, planned, args):
+def plan_kind(kind, q0, args, table):
+    from minjerk_planner.planning import MotionRequest, plan
+
+    return plan(MotionRequest(start_joints=q0, kind=kind, sample_period=args.dt,
+                              goal_pose=tuple(PAPER_GOAL[k] for k in "pnoa"), duration=args.duration,
+                              configuration=CONFIGURATION), table)
+
+
+def metrics(kind, planned, summary, window, args):
+    """One kind's numbers: the plan's (T_min, jerk), the controller's statistics from the
+    goal's result, and from the error stream only what the controller does not measure."""
     stamps = np.array([w[0] for w in window])
     ttraj = np.array([w[1] for w in window])
     e = np.array([w[2] for w in window])
-    tau = np.array([w[3] for w in window])
-    sat = np.array([w[4] for w in window])
     moving = ttraj >= 0
     t0 = stamps[moving][0] if moving.any() else stamps[0]
     rel = stamps - t0  # time since the motion started (s)
-    T = resp.duration
-    # The error a trajectory causes includes the settling after it ends (the
-    # constant-speed line's stop is at T): count the motion and the hold.
-    during = (rel >= 0) & (rel <= T + args.hold)
-    hold = rel > T
+    T = planned.duration
     e2 = e[:, JOINT]
     j2 = planned.qddd[:, JOINT]
     tt = planned.time
-    start_w = during & (rel <= END_WINDOW * T)
+    hold = (rel > T) & (rel <= T + args.hold)
+    start_w = (rel >= 0) & (rel <= END_WINDOW * T)
     end_w = (rel >= (1 - END_WINDOW) * T) & (rel <= T + args.hold)
     return {
         "kind": kind,
-        "t_min": resp.t_min,
-        "t_min_per_joint": list(resp.t_min_per_joint),
-        "duration": T,
-        "configuration": resp.configuration,
-        "peak_jerk_joint2": float(np.abs(j2).max()),
+        "t_min": float(planned.t_min),
+        "t_min_per_joint": planned.t_min_per_joint.tolist(),
+        "duration": float(T),
+        "configuration": planned.configuration,
+        "peak_jerk_joint2": float(planned.peak_jerk[JOINT]),
         "jerk_energy_joint2": float(np.sum((j2[1:] ** 2 + j2[:-1] ** 2) / 2 * np.diff(tt))),
-        "max_abs_error_joint2": float(np.abs(e2[during]).max()),
-        "rms_error_joint2": float(np.sqrt(np.mean(e2[during] ** 2))),
+        # the controller's statistics over the motion (the goal's result)
+        "max_abs_error_joint2": float(summary.max_abs_error[JOINT]),
+        "rms_error_joint2": float(summary.rms_error[JOINT]),
+        "max_abs_error": [float(x) for x in summary.max_abs_error],
+        "peak_torque": [float(x) for x in summary.peak_effort],
+        "saturations": int(sum(summary.saturation_count)),
+        # from the error stream: what the controller does not report
         "max_abs_error_joint2_start": float(np.abs(e2[start_w]).max()),
         "max_abs_error_joint2_end": float(np.abs(e2[end_w]).max()),
         "max_abs_error_joint2_hold": float(np.abs(e2[hold]).max()) if hold.any() else None,
-        "max_abs_error": [float(x) for x in np.abs(e[during]).max(0)],
-        "peak_torque": [float(x) for x in np.abs(tau[during]).max(0)],
-        "saturations": int(sat[during].sum()),
         "summary": {
-            "outcome": summary.outcome, "samples": int(summary.samples),
-            "max_abs_error": list(summary.max_abs_error), "rms_error": list(summary.rms_error),
-            "peak_effort": list(summary.peak_effort),
+            "goal_id": summary.goal_id, "outcome": summary.outcome, "error_code": int(summary.error_code),
+            "samples": int(summary.samples), "max_abs_error": list(summary.max_abs_error),
+            "rms_error": list(summary.rms_error), "peak_effort": list(summary.peak_effort),
             "saturation_count": [int(x) for x in summary.saturation_count],
         },
-        "error_window": f"motion and the {args.hold} s hold after it",
-        "recorded_ticks": int(during.sum()),
+        "statistics_window": "the motion (the controller's ExecuteTrajectory result)",
+        "end_window": f"the last {END_WINDOW:.0%} of the motion and the {args.hold} s hold after it",
+        "recorded_ticks": int(moving.sum()),
         "_series": (rel, e2),
     }
 
@@ -334,6 +404,18 @@ def _finish(fig, ax, title, xlabel, ylabel, path):
     return {"curves": curves}
 
 
+def claim_held(results: dict) -> bool | None:
+    """The paper's claim on this run: both optimal trajectories' joint-2 errors below the
+    constant-velocity line's, over the motion and in its first and last 20 %; None when
+    the run lacks the kinds to compare."""
+    cv = results.get("cartesian_constant_velocity")
+    opt = [k for k in ("minmax_jerk", "min_energy") if k in results]
+    if not (cv and opt):
+        return None
+    return all(results[k][key] < cv[key] for k in opt
+               for key in ("max_abs_error_joint2", "max_abs_error_joint2_start", "max_abs_error_joint2_end"))
+
+
 def verdict(results: dict) -> list[str]:
     """Did the paper's claim hold on this plant? Plain sentences with the numbers."""
     lines = []
@@ -345,7 +427,7 @@ def verdict(results: dict) -> list[str]:
         held_ends = all(results[k]["max_abs_error_joint2_start"] < cv["max_abs_error_joint2_start"]
                         and results[k]["max_abs_error_joint2_end"] < cv["max_abs_error_joint2_end"] for k in opt)
         lines.append(
-            ("HELD" if held_all and held_ends else "DID NOT HOLD")
+            ("HELD" if claim_held(results) else "DID NOT HOLD")
             + ": the optimal trajectories' joint-2 errors are "
             + ("below" if held_all else "not all below")
             + " the constant-velocity line's ("
@@ -378,8 +460,9 @@ def print_table(results: dict, log):
     log("")
     log(f"{'kind':<28} {'T_min':>6} {'T':>5} {'peak|j2|':>10} {'∫j2²dt':>10} {'max|e2|':>9} {'RMS e2':>8} "
         f"{'max|e| all':>10} {'peak|τ|':>8} {'sat':>5}")
+    # sat: saturated joint-ticks (one tick counts once per saturated joint)
     log(f"{'':<28} {'(s)':>6} {'(s)':>5} {'(rad/s³)':>10} {'(rad²/s⁵)':>10} {'(mrad)':>9} {'(mrad)':>8} "
-        f"{'(mrad)':>10} {'(N m)':>8} {'':>5}")
+        f"{'(mrad)':>10} {'(N m)':>8} {'(j-t)':>5}")
     for k, r in results.items():
         log(f"{k:<28} {r['t_min']:>6.3f} {r['duration']:>5.2f} {r['peak_jerk_joint2']:>10.4g} "
             f"{r['jerk_energy_joint2']:>10.4g} {1e3 * r['max_abs_error_joint2']:>9.4f} "
@@ -387,21 +470,18 @@ def print_table(results: dict, log):
             f"{max(r['peak_torque']):>8.2f} {r['saturations']:>5d}")
 
 
-def settings(args) -> dict:
-    import yaml
-
+def settings(args, parameters: dict) -> dict:
+    """The run's settings; ``parameters``: what each node reported it runs with."""
     from puma_sim.plant import load_sim_config
 
-    from .common import config_dir
-
-    ctrl = yaml.safe_load((config_dir() / "controller.yaml").read_text())["ct_pid_controller"]["ros__parameters"]
-    return {"plant": load_sim_config(profile=args.plant), "controller": ctrl, "mode": "lockstep",
+    profile = parameters.get("puma_sim", {}).get("profile", args.plant)
+    return {"plant": load_sim_config(profile=profile), "parameters": parameters, "mode": "lockstep",
             "sample_period": args.dt, "hold": args.hold, "configuration": CONFIGURATION,
-            "start": PAPER_START, "goal": PAPER_GOAL}
+            "start_delay_s": START_DELAY_NS * 1e-9, "start": PAPER_START, "goal": PAPER_GOAL}
 
 
 def run(args) -> int:
-    from minjerk_planner.planning import MotionRequest, plan
+    from minjerk_common.spin import install_stop
     from puma_description import load_table
 
     from .bringup import Bringup
@@ -421,6 +501,7 @@ def run(args) -> int:
         # A private graph: never disturb (or get disturbed by) a bringup already running.
         os.environ["ROS_DOMAIN_ID"] = str(random.randint(1, 100))
     t_wall = time.monotonic()
+    stop = install_stop()
 
     def log(msg=""):
         print(msg, flush=True)
@@ -433,38 +514,57 @@ def run(args) -> int:
     recorder = McapRecorder(out / "recording.mcap")
     bringup = Bringup(plant=args.plant, mode="lockstep", log_dir=str(out / "logs"), echo=sys.stdout)
     session = None
-    results, plans = {}, {}
+    results, plans, parameters = {}, {}, {}
+    failed, interrupted = None, None
     try:
         log("bringing the suite up:")
         bringup.start()
-        session = Session(recorder)
-        session.spin_until(lambda: session.reset_cli.service_is_ready() and session.plan_cli.service_is_ready()
-                           and session.last_stamp >= 0, 60, "the simulator, controller and planner", bringup)
+        session = Session(recorder, stop=stop)
+        session.wait_ready(bringup)
+        parameters = {n: session.node_parameters(n, bringup) for n in NODES}
         log(f"up after {time.monotonic() - t_wall:.1f} s; running {len(kinds)} motions:")
         for kind in kinds:
-            resp, summary, window, t_end = run_kind(session, kind, q0, args, bringup, log)
-            planned = plan(MotionRequest(start_joints=q0, kind=kind, sample_period=args.dt,
-                                         goal_pose=tuple(PAPER_GOAL[k] for k in "pnoa"), duration=args.duration,
-                                         configuration=CONFIGURATION), table)
-            sent = np.array([p.positions for p in resp.trajectory.points])
-            if sent.shape != planned.q.shape or not np.allclose(sent, planned.q, atol=1e-12):
-                raise RuntimeError(f"{kind}: the service's trajectory differs from the core's plan")
+            planned = plan_kind(kind, q0, args, table)
+            _, summary, window, _t_end = run_kind(session, kind, q0, args, bringup, log, planned=planned)
             plans[kind] = planned
-            results[kind] = metrics(kind, resp, summary, window, t_end, planned, args)
+            results[kind] = metrics(kind, planned, summary, window, args)
+    except Interrupted:
+        import signal
+
+        interrupted = signal.Signals(stop.signal).name if stop.signal else "a signal"
+        log(f"minjerk reproduce: interrupted by {interrupted} after {len(results)} of {len(kinds)} motions; "
+            "writing the results of those")
+        if session is not None:
+            session.cancel_running()
     except (TimeoutError, RuntimeError) as e:
+        failed = str(e)
         log(f"minjerk reproduce: FAILED: {e}")
-        return 1
     finally:
         if session is not None:
             session.close()
         bringup.stop()
         recorder.close()
+    if failed is not None and not results:
+        return 1
+    if not results:
+        return 128 + (stop.signal or 2)
+    write_results(out, results, plans, parameters, args, recorder, t_wall, interrupted, failed, log)
+    if interrupted:
+        return 128 + (stop.signal or 2)
+    if failed:
+        return 1
+    return 0  # the verdict is a finding, not a failure: results.json's "held" carries it
+
+
+def write_results(out, results, plans, parameters, args, recorder, t_wall, interrupted, failed, log) -> dict:
     made = figures(out, plans, results)
     claim = verdict(results)
     for r in results.values():
         r.pop("_series")
-    doc = {"kinds": results, "claim": claim, "figures": made, "settings": settings(args),
+    doc = {"kinds": results, "claim": claim, "held": claim_held(results), "figures": made,
+           "settings": settings(args, parameters),
            "recording": {"file": "recording.mcap", "messages": recorder.count},
+           "complete": not (interrupted or failed), "interrupted_by": interrupted, "failure": failed,
            "wall_time_s": time.monotonic() - t_wall}
     (out / "results.json").write_text(json.dumps(doc, indent=2, default=float))
     cols = ["kind", "t_min", "duration", "peak_jerk_joint2", "jerk_energy_joint2", "max_abs_error_joint2",
@@ -483,4 +583,4 @@ def run(args) -> int:
     log("")
     log(f"wrote {', '.join(sorted(made))}, results.json, results.csv, recording.mcap "
         f"({recorder.count} messages) to {out}/ in {time.monotonic() - t_wall:.1f} s")
-    return 0
+    return doc
