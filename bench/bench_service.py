@@ -26,7 +26,21 @@ A second table splits the planner's cost in-process: ``planning.plan()``,
 rclpy does before sending) and ``deserialize_message`` (what the client's rclpy
 does on receipt).
 
-Run:  source scripts/env.sh && python bench/bench_service.py   (about 30 s)
+Also, with the trajectory left out of the response (``omit_trajectory``), and a
+request refused inside the planning pool (unknown kind), which is the cost of the
+node's design (service coroutine on its own executor thread + a planning thread).
+
+Load (``--clients``, ``--plans``): that many client processes (this script with
+``--load-client``), each proving the response path with the idempotent probe of
+minjerk_bringup.actions, then sending its plans one at a time (Section 6,
+``min_energy``, 181 points, with the trajectory), each waited for once up to 10 s
+and never resent: p50/p99 over all, lost responses, the probes that went
+unanswered (what the discovery race would have lost), planner RSS before and after.
+
+Idle CPU (``--idle-seconds``): the planner's user + system time (/proc/<pid>/stat)
+while this process publishes /joint_states at 1 kHz and nobody calls the service.
+
+Run:  source scripts/env.sh && python bench/bench_service.py   (about 2 min)
 """
 from __future__ import annotations
 
@@ -81,6 +95,135 @@ def _trigger_server():
             rclpy.shutdown()
 
 
+def _load_client(plans: int, out: str, go: str, timeout: float = 10.0):
+    """One of the concurrent clients: probe, wait for the go file, then ``plans`` requests,
+    one at a time, each waited for once (never resent). Writes a JSON report to ``out``."""
+    require_loopback("bench_service.py")
+    import json
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from minjerk_bringup import actions
+    from minjerk_interfaces.srv import PlanMotion
+    from puma_description import load_table
+
+    _q0, cases = section6_requests(load_table())
+    req = next(c[3] for c in cases if c[1] == "min_energy" and c[2] == 0.01 and c[4] > 0)
+    rclpy.init()
+    node = rclpy.create_node(f"minjerk_bench_load_{os.getpid()}")
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    spin = lambda t: ex.spin_once(timeout_sec=t)  # noqa: E731
+    cli = node.create_client(PlanMotion, PLAN_SERVICE)
+    probes = 0
+    orig = actions.call_once
+
+    def counting(*args, **kw):
+        nonlocal probes
+        probes += 1
+        return orig(*args, **kw)
+
+    actions.call_once = counting
+    actions.await_service(spin, cli, 60, probe=actions.plan_probe())
+    actions.call_once = orig
+    open(out + ".ready", "w").close()
+    while not os.path.exists(go):
+        time.sleep(0.01)
+    times, lost, failed = [], 0, 0
+    for _ in range(plans):
+        t0 = time.perf_counter()
+        try:
+            r = actions.call_once(spin, cli, req, timeout)
+        except actions.NoAnswer:
+            lost += 1
+            continue
+        times.append(time.perf_counter() - t0)
+        failed += not (r.success and len(r.trajectory.points) == 181)
+    with open(out, "w") as f:
+        json.dump({"times": times, "lost": lost, "failed": failed, "probes": probes}, f)
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def _rss_kb(pid: int) -> int:
+    with open(f"/proc/{pid}/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS:"))
+
+
+def _cpu_s(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
+
+
+def idle_cpu(node, pid: int, seconds: float):
+    """Planner CPU (% of a core) while /joint_states comes at 1 kHz and nobody calls it."""
+    from sensor_msgs.msg import JointState
+
+    pub = node.create_publisher(JointState, "/joint_states", 10)
+    msg = JointState(name=[f"joint_{i}" for i in range(1, 7)], position=[0.1] * 6, velocity=[0.0] * 6,
+                     effort=[0.0] * 6)
+    t_next = time.perf_counter()
+    for _ in range(200):  # let the planner's reader match first
+        pub.publish(msg)
+        time.sleep(0.001)
+    c0, w0, sent = _cpu_s(pid), time.perf_counter(), 0
+    while time.perf_counter() - w0 < seconds:
+        msg.header.stamp.nanosec = (sent * 1_000_000) % 1_000_000_000
+        pub.publish(msg)
+        sent += 1
+        t_next += 0.001
+        pause = t_next - time.perf_counter()
+        if pause > 0:
+            time.sleep(pause)
+    wall = time.perf_counter() - w0
+    node.destroy_publisher(pub)
+    return 100 * (_cpu_s(pid) - c0) / wall, sent / wall, wall
+
+
+def load(env, pid: int, clients: int, plans: int):
+    """``clients`` concurrent client processes x ``plans`` plans each."""
+    import json
+    import tempfile
+
+    import numpy as np
+
+    tmp = tempfile.mkdtemp(prefix="minjerk-bench-load-")
+    go = os.path.join(tmp, "go")
+    outs = [os.path.join(tmp, f"client{i}.json") for i in range(clients)]
+    kids = [Child(f"load{i}", [sys.executable, str(pathlib.Path(__file__).resolve()), "--load-client",
+                               "--plans", str(plans), "--out", out, "--go", go], env) for i, out in enumerate(outs)]
+    try:
+        deadline = time.monotonic() + 120
+        while not all(os.path.exists(o + ".ready") for o in outs):
+            dead = [k for k in kids if k.popen.poll() is not None]
+            if dead or time.monotonic() > deadline:
+                raise RuntimeError("a load client did not get ready: " + (dead[0].output()[-2000:] if dead else ""))
+            time.sleep(0.05)
+        rss0 = _rss_kb(pid)
+        t0 = time.perf_counter()
+        open(go, "w").close()
+        for k in kids:
+            k.popen.wait(plans * 10 + 60)
+        wall = time.perf_counter() - t0
+        rss1 = _rss_kb(pid)
+        reps = []
+        for k, o in zip(kids, outs):
+            if not os.path.exists(o):
+                raise RuntimeError(f"{k.name} wrote no report:\n{k.output()[-2000:]}")
+            with open(o) as f:
+                reps.append(json.load(f))
+    finally:
+        for k in kids:
+            k.stop()
+    times = np.concatenate([r["times"] for r in reps]) * 1e3
+    return dict(clients=clients, plans=plans, answered=int(times.size), lost=sum(r["lost"] for r in reps),
+                failed=sum(r["failed"] for r in reps), unanswered_probes=sum(r["probes"] - 1 for r in reps),
+                p50=float(np.percentile(times, 50)), p99=float(np.percentile(times, 99)),
+                max=float(times.max()), wall=wall, rss0=rss0, rss1=rss1)
+
+
 # --------------------------------------------------------------------------- helpers
 def _wait_service(client, ex, children, timeout=30.0):
     deadline = time.monotonic() + timeout
@@ -125,6 +268,15 @@ def section6_requests(table):
                                      configuration=CONFIGURATION, start_joints=q0.tolist(), execute=False)
             m = int(round(DURATION / dt)) + 1
             cases.append((f"plan_motion `{kind}`, dt {dt:g} s", kind, dt, req, m))
+            if dt == 0.01:
+                lean = PlanMotion.Request(goal_p=list(GOAL_P), goal_n=list(N), goal_o=list(O), goal_a=list(A),
+                                          kind=kind, duration=DURATION, sample_period=dt,
+                                          configuration=CONFIGURATION, start_joints=q0.tolist(),
+                                          omit_trajectory=True)
+                cases.append((f"plan_motion `{kind}`, dt {dt:g} s, omit_trajectory", kind, dt, lean, 0))
+    refused = PlanMotion.Request(goal_joints=q0.tolist(), start_joints=q0.tolist(), kind="bogus")
+    cases.append(("plan_motion refused in the planning pool (unknown kind)", "bogus", 1.0, refused, -1))
+    cases.append(("plan_motion without a goal (answered before planning)", "", 1.0, PlanMotion.Request(), -2))
     return q0, cases
 
 
@@ -134,32 +286,21 @@ def _pct(x, q):
     return float(np.percentile(np.asarray(x) * 1e3, q))
 
 
-def _candidate_to_joint_trajectory(p, joint_names):
-    """What to_joint_trajectory would cost without the generated per-point ``__init__``
-    (each ``JointTrajectoryPoint()`` imports Duration and builds a default Duration even when
-    one is given). Fills the generated classes' slots directly: a measurement of the idea, not
-    code the node uses. Checked equal to the node's message below."""
+def _constructor_to_joint_trajectory(p, joint_names):
+    """The same message built with the generated per-point constructors (what the node did
+    before it filled the slots directly): the reference the node's build is checked
+    against, and timed for comparison."""
     import numpy as np
     from builtin_interfaces.msg import Duration
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
     msg = JointTrajectory()
     msg.joint_names = list(joint_names)
-    sec = np.floor(p.time).astype(np.int64)
-    nsec = np.round((p.time - sec) * 1e9).astype(np.int64)
-    carry = nsec >= 1_000_000_000
-    sec, nsec = (sec + carry).tolist(), np.where(carry, nsec - 1_000_000_000, nsec).tolist()
-    new_p, new_d, arr = JointTrajectoryPoint.__new__, Duration.__new__, array.array
-    pts = []
-    for q, qd, qdd, s, ns in zip(p.q.tolist(), p.qd.tolist(), p.qdd.tolist(), sec, nsec):
-        d = new_d(Duration)
-        d._check_fields, d._sec, d._nanosec = False, s, ns
-        pt = new_p(JointTrajectoryPoint)
-        pt._check_fields = False
-        pt._positions, pt._velocities, pt._accelerations = arr("d", q), arr("d", qd), arr("d", qdd)
-        pt._effort, pt._time_from_start = arr("d"), d
-        pts.append(pt)
-    msg.points = pts
+    sec, nsec = np.divmod(np.round(p.time * 1e9).astype(np.int64), 1_000_000_000)
+    msg.points = [JointTrajectoryPoint(positions=q, velocities=qd, accelerations=qdd,
+                                       time_from_start=Duration(sec=s, nanosec=n))
+                  for q, qd, qdd, s, n in zip(p.q.tolist(), p.qd.tolist(), p.qdd.tolist(), sec.tolist(),
+                                              nsec.tolist())]
     return msg
 
 
@@ -173,13 +314,15 @@ def profile_in_process(q0, cases, table, repeats):
 
     rows = []
     for label, kind, dt, _req, _m in cases:
+        if _m <= 0:
+            continue  # omit_trajectory / refused: nothing to build
         mr = MotionRequest(start_joints=q0, kind=kind, sample_period=dt, goal_pose=(GOAL_P, N, O, A),
                            duration=DURATION, configuration=CONFIGURATION)
         p = plan(mr, table)
         resp = PlanMotion.Response(success=True, message=p.message, kind=p.kind,
                                    trajectory=to_joint_trajectory(p, table.joint_names))
-        if _candidate_to_joint_trajectory(p, table.joint_names) != resp.trajectory:
-            raise AssertionError("candidate builder differs from node.to_joint_trajectory")
+        if _constructor_to_joint_trajectory(p, table.joint_names) != resp.trajectory:
+            raise AssertionError("node.to_joint_trajectory differs from the constructor-built message")
         wire = serialize_message(resp)
         rep = max(5, repeats if dt >= 0.005 else repeats // 4)
         rows.append((label, len(p.time), len(wire),
@@ -187,7 +330,7 @@ def profile_in_process(q0, cases, table, repeats):
                      1e3 * median_time(lambda: to_joint_trajectory(p, table.joint_names), rep, warmup=5),
                      1e3 * median_time(lambda: serialize_message(resp), rep, warmup=5),
                      1e3 * median_time(lambda: deserialize_message(wire, PlanMotion.Response), rep, warmup=5),
-                     1e3 * median_time(lambda: _candidate_to_joint_trajectory(p, table.joint_names), rep, warmup=5)))
+                     1e3 * median_time(lambda: _constructor_to_joint_trajectory(p, table.joint_names), rep, warmup=5)))
     return rows
 
 
@@ -203,10 +346,19 @@ def main():
                          "moves on to the next one while another node is seen on it")
     ap.add_argument("--profile-repeats", type=int, default=100,
                     help="repeats of the in-process breakdown (default 100; a quarter at 1 kHz)")
+    ap.add_argument("--clients", type=int, default=8, help="concurrent client processes of the load (default 8)")
+    ap.add_argument("--plans", type=int, default=500, help="plans per load client (default 500; 0 = no load)")
+    ap.add_argument("--idle-seconds", type=float, default=10.0,
+                    help="planner CPU measured this long with /joint_states at 1 kHz (default 10; 0 = skip)")
     ap.add_argument("--trigger-server", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--load-client", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--out", help=argparse.SUPPRESS)
+    ap.add_argument("--go", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.trigger_server:
         return _trigger_server()
+    if a.load_client:
+        return _load_client(a.plans, a.out, a.go)
     require_loopback("bench_service.py")
     if not PLANNER_EXE.exists():
         sys.exit(f"bench_service.py: {PLANNER_EXE} missing: run `make setup`")
@@ -238,6 +390,10 @@ def main():
         # Check once that every case plans what it should.
         for label, _k, _dt, req, m in cases:
             _, r = _call(planc, ex, req)
+            if m < 0:
+                if r.success or ("unknown kind" if m == -1 else "no goal") not in r.message:
+                    raise RuntimeError(f"{label}: expected a refusal, got {r.success}: {r.message}")
+                continue
             if not r.success or len(r.trajectory.points) != m:
                 raise RuntimeError(f"{label}: success={r.success}, {len(r.trajectory.points)} points "
                                    f"(expected {m}): {r.message}")
@@ -253,6 +409,9 @@ def main():
             for name, cl, rq, n in calls:
                 if i % max(1, a.n // n) == 0 and len(times[name]) < n:
                     times[name].append(_call(cl, ex, rq)[0])
+        pid = children[0].popen.pid
+        idle = idle_cpu(node, pid, a.idle_seconds) if a.idle_seconds > 0 else None
+        loaded = load(env, pid, a.clients, a.plans) if a.plans > 0 else None
     finally:
         for c in children:
             c.stop()
@@ -282,19 +441,38 @@ def main():
         p50, p99 = _pct(times[label], 50), _pct(times[label], 99)
         d50, d99 = p50 - t50, p99 - t99
         ok = "/".join("met" if d <= GOAL_MS else "missed" for d in (d50, d99))
-        print(f"| {label} | {m} | {len(times[label])} | {p50:.3f} | {p99:.3f} | {d50:+.3f} | {d99:+.3f} "
+        pts = {0: "0 (omitted)", -1: "–", -2: "–"}.get(m, m)
+        print(f"| {label} | {pts} | {len(times[label])} | {p50:.3f} | {p99:.3f} | {d50:+.3f} | {d99:+.3f} "
               f"| {ok} |")
     print()
+    if idle is not None:
+        cpu, rate, wall = idle
+        print("### Planner CPU while idle, /joint_states at 1 kHz\n")
+        print(f"{rate:.0f} messages/s for {wall:.1f} s from this process; planner user + system time from "
+              f"/proc/<pid>/stat: **{cpu:.2f} % of a core** (goal <= 2 %).\n")
+    if loaded is not None:
+        L = loaded
+        print(f"### {L['clients']} concurrent clients x {L['plans']} plans\n")
+        print(f"Each client its own process; Section 6 `min_energy`, 181 points, trajectory in the response; one "
+              f"request at a time per client, each waited for once up to 10 s, never resent; the response path "
+              f"proven first by the idempotent probe (minjerk_bringup.actions.await_service).\n")
+        print("| answered | lost | wrong answers | unanswered probes | p50 [ms] | p99 [ms] | max [ms] | wall [s] "
+              "| planner RSS before → after [MB] |")
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+        print(f"| {L['answered']} | {L['lost']} | {L['failed']} | {L['unanswered_probes']} | {L['p50']:.2f} | "
+              f"{L['p99']:.2f} | {L['max']:.1f} | {L['wall']:.1f} | {L['rss0'] / 1024:.1f} → "
+              f"{L['rss1'] / 1024:.1f} ({(L['rss1'] - L['rss0']) / 1024:+.1f}) |")
+        print()
 
     print("### Where the planner's time goes (in-process, medians)\n")
     print("`plan()` = validation + IK + timing + profile sampling; `to_joint_trajectory()` = the node's "
-          "message build; serialize = rclpy's Python→C conversion + CDR (the node's send); "
+          "message build (slots filled directly); serialize = rclpy's Python→C conversion + CDR (the node's send); "
           "deserialize = CDR → Python message (the client's receive). The sum is to be read against "
           "the p50 − Trigger column above; the rest is transport of the larger payload and rclpy's "
-          "executor. Last column: the same message built without the generated per-point "
-          "`__init__` (slots filled directly; checked equal).\n")
+          "executor. Last column: the same message built with the generated per-point "
+          "constructors (the node's build before; checked equal).\n")
     print("| case | points | response bytes | plan() | to_joint_trajectory() | serialize | deserialize "
-          "| sum [ms] | build without per-point `__init__` |")
+          "| sum [ms] | build with per-point constructors |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for label, m, nbytes, tp, tb, ts, td, tc in prof:
         print(f"| {label} | {m} | {nbytes} | {tp:.3f} | {tb:.3f} | {ts:.3f} | {td:.3f} | "

@@ -58,7 +58,7 @@ from minjerk_interfaces.action import ExecuteTrajectory
 from minjerk_interfaces.srv import PlanMotion
 from puma_description import load_table
 
-from .planning import KINDS, MotionRequest, PlanningError, goal_pose_of, plan
+from .planning import JOINT_KINDS, KINDS, MotionRequest, PlanningError, goal_pose_of, plan
 
 
 def _unique(values) -> str | None:
@@ -89,6 +89,10 @@ SCHEMA = (
 SERVICE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 #: Planning threads: a long plan occupies one, the others keep serving.
 PLAN_WORKERS = 2
+#: A joint-space plan with a given duration and at most this many samples is planned
+#: on the service thread itself (about a millisecond: cheaper than the hand-over to a
+#: planning thread); every other request goes to the pool.
+INLINE_SAMPLES = 2000
 
 
 ERROR_CODES = ("SUCCESSFUL", "INVALID_GOAL", "INVALID_JOINTS", "OLD_HEADER_TIMESTAMP", "PATH_TOLERANCE_VIOLATED",
@@ -255,7 +259,10 @@ class PlanService:
         try:
             mreq = owner.motion_request(req)
             want_msg = bool(req.execute or not req.omit_trajectory)
-            p, traj = await self._in_pool(owner.plan_and_build, mreq, want_msg)
+            if _small(mreq):
+                p, traj = owner.plan_and_build(mreq, want_msg)
+            else:
+                p, traj = await self._in_pool(owner.plan_and_build, mreq, want_msg)
         except PlanningError as e:
             resp.success, resp.message = False, str(e)
             self.log.warning(f"plan refused: {e}")
@@ -322,6 +329,14 @@ class PlanService:
             return True, goal_id, f"executed: goal {goal_id} succeeded"
         return False, goal_id, (f"planned, but the controller refused goal {goal_id} "
                                 f"({error_code_name(result.error_code)}): {result.error_string}")
+
+
+def _small(m: MotionRequest) -> bool:
+    try:
+        return bool(m.kind in JOINT_KINDS and m.duration > 0 and m.sample_period > 0
+                    and m.duration / m.sample_period <= INLINE_SAMPLES)
+    except TypeError:
+        return False  # let the planner say what is wrong with it
 
 
 class PlannerNode(Node):
