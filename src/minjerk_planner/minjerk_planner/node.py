@@ -26,7 +26,7 @@ Three nodes in one process, for reasons of the executor:
 * ``_minjerk_planner_joint_states``: a depth-1 raw ``/joint_states`` subscription on a
   node no executor spins. DDS keeps the newest sample; it is taken and deserialised
   only when a request has no start joints, so a 1 kHz state stream costs no Python
-  work.
+  work; and it exists only while such requests come (see JointStateReader).
 """
 from __future__ import annotations
 
@@ -143,33 +143,47 @@ def to_joint_trajectory(p, joint_names) -> JointTrajectory:
 
 
 class JointStateReader:
-    """The newest ``/joint_states``, read on demand (see the module docstring)."""
+    """The newest ``/joint_states``, read on demand (see the module docstring).
 
-    def __init__(self, context, joint_names):
+    The subscription exists only while requests need it: even untaken, a 1 kHz stream
+    costs the DDS receive path a few per cent of a core, so it is created by the first
+    request without start joints and dropped after ``linger`` s without one. Used from
+    the service thread only.
+    """
+
+    def __init__(self, context, joint_names, linger: float = 30.0):
         self.joint_names = tuple(joint_names)
+        self.linger = linger
         self.node = rclpy.create_node("_minjerk_planner_joint_states", context=context,
                                       start_parameter_services=False, enable_rosout=False)
-        qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
-        self.sub = self.node.create_subscription(JointState, names.JOINT_STATES, lambda _m: None, qos, raw=True)
+        self.qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+        self.sub = None
+        self.last_used = 0.0
         self._last: bytes | None = None
-        self._lock = threading.Lock()
 
-    def latest(self) -> np.ndarray | None:
-        """Our joints' positions from the newest message, or None if none came yet."""
-        with self._lock:
-            while True:  # depth 1: at most one waits, but drain to be sure it is the newest
-                taken = self.sub.handle.take_message(self.sub.msg_type, True)
-                if taken is None:
-                    break
-                self._last = taken[0]
-            data = self._last
-        if data is None:
+    def take(self) -> np.ndarray | None:
+        """Our joints' positions from the newest message taken so far, or None."""
+        self.last_used = time.monotonic()
+        if self.sub is None:
+            self.sub = self.node.create_subscription(JointState, names.JOINT_STATES, lambda _m: None, self.qos,
+                                                     raw=True)
+        while True:  # depth 1: at most one waits; drain to be sure it is the newest
+            taken = self.sub.handle.take_message(self.sub.msg_type, True)
+            if taken is None:
+                break
+            self._last = taken[0]
+        if self._last is None:
             return None
-        msg = deserialize_message(data, JointState)
+        msg = deserialize_message(self._last, JointState)
         try:
             return vector_by_name(msg.name, msg.position, self.joint_names, "/joint_states position")
         except JointMismatch as e:
             raise PlanningError(f"the latest /joint_states cannot give the start: {e}") from None
+
+    def drop_if_unused(self):
+        if self.sub is not None and time.monotonic() - self.last_used > self.linger:
+            self.node.destroy_subscription(self.sub)
+            self.sub, self._last = None, None
 
     def close(self):
         self.node.destroy_node()
@@ -193,6 +207,7 @@ class PlanService:
         self.service = self.node.create_service(PlanMotion, names.PLAN_MOTION, self._on_plan,
                                                 qos_profile=SERVICE_QOS, callback_group=self.group)
         self.executor.add_node(self.node)
+        self.node.create_timer(5.0, owner.state.drop_if_unused, callback_group=self.group)
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._spin, name="minjerk_planner_service", daemon=True)
         self.thread.start()
@@ -257,7 +272,8 @@ class PlanService:
             resp.success, resp.message = False, "no goal: give goal_joints or goal_p, goal_n, goal_o, goal_a"
             return resp
         try:
-            mreq = owner.motion_request(req)
+            start = np.asarray(req.start_joints) if len(req.start_joints) else await self._joint_state()
+            mreq = owner.motion_request(req, start)
             want_msg = bool(req.execute or not req.omit_trajectory)
             if _small(mreq):
                 p, traj = owner.plan_and_build(mreq, want_msg)
@@ -285,6 +301,17 @@ class PlanService:
             resp.success, resp.goal_id = ok, goal_id
             resp.message = f"{p.message}; {text}" if p.message else text
         return resp
+
+    async def _joint_state(self, wait: float = 1.0) -> np.ndarray:
+        """The latest /joint_states (a first request waits up to ``wait`` s for one)."""
+        state = self.owner.state
+        t_end = time.monotonic() + wait
+        while (q := state.take()) is None:
+            if time.monotonic() > t_end:
+                raise PlanningError(f"no start joints in the request and no {names.JOINT_STATES} received "
+                                    f"within {wait:g} s")
+            await self._sleep(0.005)
+        return q
 
     async def _execute(self, traj: JointTrajectory, kind: str):
         """Send the goal; (success, goal_id, message) once the controller accepted or refused it
@@ -359,15 +386,9 @@ class PlannerNode(Node):
             f"serving {names.PLAN_MOTION}; table {self.table.source}; default kind {self.params.default_kind}, "
             f"sample period {self.params.sample_period} s; execute via {names.EXECUTE_TRAJECTORY}")
 
-    def motion_request(self, req) -> MotionRequest:
+    def motion_request(self, req, start) -> MotionRequest:
         pose = goal_pose_of(req.goal_p, req.goal_n, req.goal_o, req.goal_a,
                             names=("goal_p", "goal_n", "goal_o", "goal_a"))
-        if len(req.start_joints):
-            start = np.asarray(req.start_joints)
-        else:
-            start = self.state.latest()
-            if start is None:
-                raise PlanningError("no start joints in the request and no /joint_states received yet")
         return MotionRequest(
             start_joints=start,
             kind=req.kind or self.params.default_kind,
