@@ -42,11 +42,17 @@ CONFIGURATION = "right up flip"
 JOINT = 1  # joint 2, the paper's representative joint
 # Fraction of T at each end that counts as "the start" and "the end" of a motion.
 END_WINDOW = 0.2
-# Each motion starts this long (sim time) after the hold that follows the reset:
-# long enough for the goal to be accepted before that tick, at any real-time factor seen.
-START_DELAY_NS = 500_000_000
+# Each motion starts this long (sim time) after the latest tick this observer has seen.
+# The observer takes every tick of four 1 kHz topics and can lag the lockstep loop by up
+# to its queue depth (1000 messages: 1 s of sim time); the goal must reach the controller
+# before its start tick, or it is refused (OLD_HEADER_TIMESTAMP).
+START_DELAY_NS = 2_000_000_000
 SIM_TICK_NS = 1_000_000
 NODES = ("puma_sim", "ct_pid_controller", "minjerk_planner")
+# The paper's constant-velocity baseline is infeasible by design (its velocity steps are
+# acceleration impulses); the controller refuses such goals unless told not to check
+# those limits. Set for that motion only, restored after it, recorded in its results.
+BASELINE_OVERRIDES = {"cartesian_constant_velocity": {"ct_pid_controller": {"limit_checks": ["position"]}}}
 
 
 class Interrupted(Exception):
@@ -213,6 +219,26 @@ class Session:
             actions.cancel(self.running, self._spin, 3.0)
             self.running = None
 
+    def set_parameters(self, node_name, values: dict, bringup=None, timeout=10.0) -> None:
+        """Set parameters of a running node through its SetParameters service; RuntimeError
+        with the node's reason if it refuses one."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        from minjerk_common.names import parameter_service
+
+        cli = self.node.create_client(SetParameters, parameter_service(node_name, "set"))
+        try:
+            self.spin_until(cli.service_is_ready, timeout, f"{node_name}'s set_parameters", bringup)
+            req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg()
+                                                    for k, v in values.items()])
+            results = self.call(cli, req, timeout, bringup).results
+        finally:
+            self.node.destroy_client(cli)
+        refused = [f"{k}: {r.reason}" for k, r in zip(values, results) if not r.successful]
+        if refused:
+            raise RuntimeError(f"{node_name} refused " + "; ".join(refused))
+
     def node_parameters(self, node_name, bringup=None, timeout=10.0) -> dict:
         """Every parameter ``node_name`` runs with, asked from the node itself."""
         from rcl_interfaces.srv import GetParameters, ListParameters
@@ -228,12 +254,19 @@ class Session:
             listed = self.call(lc, ListParameters.Request(), timeout, bringup).result.names
             wanted = sorted(n for n in listed if n not in ("start_type_description_service",))
             values = self.call(gc, GetParameters.Request(names=wanted), timeout, bringup).values
+            if len(values) != len(wanted):
+                # rclpy answers nothing at all if one of the names is declared but not set:
+                # ask one by one, and record those as None
+                values = []
+                for name in wanted:
+                    one = self.call(gc, GetParameters.Request(names=[name]), timeout, bringup).values
+                    values.append(one[0] if one else None)
         finally:
             self.node.destroy_client(lc)
             self.node.destroy_client(gc)
         out = {}
         for name, v in zip(wanted, values):
-            py = parameter_value_to_python(v)
+            py = None if v is None else parameter_value_to_python(v)
             out[name] = list(py) if isinstance(py, (list, tuple)) or hasattr(py, "tolist") else py
         return out
 
@@ -264,9 +297,17 @@ def run_kind(s: Session, kind, q0, args, bringup, log, planned=None):
         planned = plan_kind(kind, q0, args, load_table())
     first_error = len(s.errors)
     traj = to_joint_trajectory(planned, planned.joint_names)
-    start_ns = (s.last_stamp_ns + START_DELAY_NS) // SIM_TICK_NS * SIM_TICK_NS
-    set_ns(traj.header.stamp, start_ns)
-    run = s.execute(traj, kind, bringup, 60 + 30 * planned.duration)
+    overrides = BASELINE_OVERRIDES.get(kind, {})
+    before = {n: {k: s.node_parameters(n, bringup)[k] for k in v} for n, v in overrides.items()}
+    for n, v in overrides.items():
+        s.set_parameters(n, v, bringup)
+    try:
+        start_ns = (s.last_stamp_ns + START_DELAY_NS) // SIM_TICK_NS * SIM_TICK_NS
+        set_ns(traj.header.stamp, start_ns)
+        run = s.execute(traj, kind, bringup, 60 + 30 * planned.duration)
+    finally:
+        for n, v in before.items():
+            s.set_parameters(n, v, bringup)
     if run.error_code != s.ExecuteTrajectory.Result.SUCCESSFUL:
         raise RuntimeError(f"{kind}: {run.describe()}")
     summary = run.result.summary
@@ -326,6 +367,7 @@ def metrics(kind, planned, summary, window, args):
             "rms_error": list(summary.rms_error), "peak_effort": list(summary.peak_effort),
             "saturation_count": [int(x) for x in summary.saturation_count],
         },
+        "parameter_overrides": BASELINE_OVERRIDES.get(kind, {}),
         "statistics_window": "the motion (the controller's ExecuteTrajectory result)",
         "end_window": f"the last {END_WINDOW:.0%} of the motion and the {args.hold} s hold after it",
         "recorded_ticks": int(moving.sum()),
@@ -539,6 +581,9 @@ def run(args) -> int:
     except (TimeoutError, RuntimeError) as e:
         failed = str(e)
         log(f"minjerk reproduce: FAILED: {e}")
+    except Exception as e:  # noqa: BLE001 - a bug: say it in one line, keep what was done
+        failed = f"internal error: {type(e).__name__}: {e}"
+        log(f"minjerk reproduce: FAILED: {failed}")
     finally:
         if session is not None:
             session.close()
