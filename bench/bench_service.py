@@ -115,7 +115,7 @@ def _load_client(plans: int, out: str, go: str, timeout: float = 10.0):
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     spin = lambda t: ex.spin_once(timeout_sec=t)  # noqa: E731
-    cli = node.create_client(PlanMotion, PLAN_SERVICE)
+    cli = actions.service_client(node, PlanMotion, PLAN_SERVICE)
     probes = 0
     orig = actions.call_once
 

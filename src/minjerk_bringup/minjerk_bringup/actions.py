@@ -28,6 +28,20 @@ ERROR_CODES = ("SUCCESSFUL", "INVALID_GOAL", "INVALID_JOINTS", "OLD_HEADER_TIMES
                "ABORTED_BAD_STATE", "ABORTED_LOST_ARM")
 
 
+def service_qos(depth: int = 100):
+    """The QoS of our service clients. A client's response reader also receives the
+    responses the server sends to the other clients (it drops them itself); with rclpy's
+    default depth of 10, eight busy clients can push ours out of its history before it is
+    taken: a lost response (measured in bench/bench_service.py)."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def service_client(node, srv_type, name: str):
+    return node.create_client(srv_type, name, qos_profile=service_qos())
+
+
 class NoAnswer(TimeoutError):
     """The server did not appear, or did not answer within the timeout."""
 

@@ -38,7 +38,7 @@ def build_request(args) -> PlanMotion.Request:
 def call(node, req, timeout: float):
     """One PlanMotion request and one wait for it (issue 9 \u00a75: never resent). The
     response path is proven first with a probe that is safe to repeat."""
-    cli = node.create_client(PlanMotion, SERVICE)
+    cli = actions.service_client(node, PlanMotion, SERVICE)
     spin = lambda t: rclpy.spin_once(node, timeout_sec=t)  # noqa: E731
     deadline = time.monotonic() + timeout
     try:

@@ -150,8 +150,10 @@ class Session:
 
         from minjerk_interfaces.action import ExecuteTrajectory
 
-        self.reset_cli = self.node.create_client(Reset, names.SIM_RESET)
-        self.plan_cli = self.node.create_client(PlanMotion, names.PLAN_MOTION)
+        from .actions import service_client
+
+        self.reset_cli = service_client(self.node, Reset, names.SIM_RESET)
+        self.plan_cli = service_client(self.node, PlanMotion, names.PLAN_MOTION)
         self.action = ActionClient(self.node, ExecuteTrajectory, names.EXECUTE_TRAJECTORY)
         self.PlanMotion, self.Reset, self.ExecuteTrajectory = PlanMotion, Reset, ExecuteTrajectory
         self.running = None  # the GoalRun in progress

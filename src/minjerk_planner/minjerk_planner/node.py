@@ -35,6 +35,7 @@ import concurrent.futures
 import threading
 import time
 import traceback
+import warnings
 
 import numpy as np
 import rclpy
@@ -206,11 +207,30 @@ class PlanService:
         self.action = ActionClient(self.node, ExecuteTrajectory, names.EXECUTE_TRAJECTORY, callback_group=self.group)
         self.service = self.node.create_service(PlanMotion, names.PLAN_MOTION, self._on_plan,
                                                 qos_profile=SERVICE_QOS, callback_group=self.group)
+        self.service.send_response = self._send_response(self.service.send_response)
+        self.undelivered = 0  # responses the middleware gave up on, even after retries
         self.executor.add_node(self.node)
         self.node.create_timer(5.0, owner.state.drop_if_unused, callback_group=self.group)
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._spin, name="minjerk_planner_service", daemon=True)
         self.thread.start()
+
+    def _send_response(self, send, attempts: int = 5):
+        """``send`` retried when the middleware reports that the client would not receive
+        it (rmw_fastrtps waits 100 ms for the client's response reader to be matched, then
+        drops the response with a RuntimeWarning; under load, or for a client that just
+        appeared, that happens). Resending a response repeats no work."""
+        def send_response(response, header):
+            for attempt in range(attempts):
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    send(response, header)
+                if not any("will not receive response" in str(w.message) for w in caught):
+                    return
+            self.undelivered += 1
+            self.log.warning(f"a plan_motion response was not delivered after {attempts} attempts: the client's "
+                             "response reader is not matched")
+        return send_response
 
     def _spin(self):
         while not self._stop.is_set() and self.owner.context.ok():
