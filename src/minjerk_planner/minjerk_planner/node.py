@@ -85,8 +85,11 @@ SCHEMA = (
           range=(0.0, 600.0), exclusive_min=True),
 )
 
-#: Service request queue. rclpy's default keeps 10 requests; with several clients and
-#: a plan in progress more can be waiting, and a dropped request is a lost response.
+#: rclpy's service default keeps 10 samples, on the request reader and on the response
+#: writer alike. The one response writer serves every client: a response that must be
+#: repaired (reliable resend) is gone once ten newer responses to other clients pushed
+#: it out of the writer's history. Deeper on both sides (clients:
+#: minjerk_bringup.actions.service_qos); bench_service.py counts lost responses.
 SERVICE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 #: Planning threads: a long plan occupies one, the others keep serving.
 PLAN_WORKERS = 2
@@ -221,7 +224,8 @@ class PlanService:
         drops the response with a RuntimeWarning; under load, or for a client that just
         appeared, that happens). Resending a response repeats no work."""
         def send_response(response, header):
-            for attempt in range(attempts):
+            for _ in range(attempts):
+                # catch_warnings is process-wide; only this thread sends responses
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
                     send(response, header)
