@@ -12,7 +12,6 @@ from minjerk_common import names
 from minjerk_interfaces.srv import PlanMotion
 
 from . import actions
-
 from .common import goal_pose
 from .offline import print_summary
 
@@ -36,7 +35,7 @@ def build_request(args) -> PlanMotion.Request:
 
 
 def call(node, req, timeout: float):
-    """One PlanMotion request and one wait for it (issue 9 \u00a75: never resent). The
+    """One PlanMotion request and one wait for it (issue 9 §5: never resent). The
     response path is proven first with a probe that is safe to repeat."""
     cli = actions.service_client(node, PlanMotion, SERVICE)
     spin = lambda t: rclpy.spin_once(node, timeout_sec=t)  # noqa: E731
