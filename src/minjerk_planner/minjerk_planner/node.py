@@ -94,8 +94,8 @@ SERVICE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability
 #: Planning threads: a long plan occupies one, the others keep serving.
 PLAN_WORKERS = 2
 #: A joint-space plan with a given duration and at most this many samples is planned
-#: on the service thread itself (about a millisecond: cheaper than the hand-over to a
-#: planning thread); every other request goes to the pool.
+#: on the service thread itself (cheaper than the hand-over to a planning thread:
+#: bench/README.md); every other request goes to the pool.
 INLINE_SAMPLES = 2000
 
 
