@@ -151,3 +151,26 @@ def test_call_execute_wait_on_the_real_bringup(ros_domain, tmp_path, start_joint
     finally:
         s.close()
         b.stop()
+
+
+@pytest.mark.parametrize("executor", ["events", "single"])
+def test_planner_execute_in_the_single_process_bringup_does_not_deadlock(ros_domain, executor):
+    """The planner waits for the controller's acceptance while the controller's action server
+    runs on the same executor of the same process: its service has its own thread."""
+    pytest.importorskip("ct_pid_controller.supervisor", reason="the controller has no action server yet")
+    import signal
+
+    p = subprocess.Popen([str(ROOT / "minjerk"), "bringup", "--single-process", "--plant", "ideal",
+                          "--executor", executor], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        for line in p.stdout:
+            if "Ctrl-C stops" in line:
+                break
+        r = minjerk("call", "--kind", "minmax_jerk", "--goal-joints", "0.2,-0.3,0.1,0.2,-0.1,0.3", "--execute",
+                    "--json", "--timeout", "30")
+        assert r.returncode == 0, r.stdout + r.stderr
+        d = json.loads(r.stdout)
+        assert d["success"] and len(d["goal_id"]) == 32 and "accepted by the controller" in d["message"], d
+    finally:
+        p.send_signal(signal.SIGINT)
+        p.communicate(timeout=30)
