@@ -193,7 +193,20 @@ class Session:
         self.spin_until(lambda: self.reset_cli.service_is_ready() and self.action.server_is_ready()
                         and self.last_stamp >= 0, timeout, "the simulator, controller and planner", bringup)
 
-    def execute(self, trajectory, kind, bringup, timeout):
+    def execute(self, request, bringup, timeout=30):
+        """PlanMotion with execute through the planner (it sends the goal and answers once the
+        controller accepted or refused it): one request, after the idempotent probe."""
+        from . import actions
+
+        alive = lambda: self._alive(bringup)  # noqa: E731
+        try:
+            actions.await_service(self._spin, self.plan_cli, timeout, probe=actions.plan_probe(), alive=alive)
+            request.execute = True
+            return actions.call_once(self._spin, self.plan_cli, request, timeout, alive)
+        except actions.NoAnswer as e:
+            raise TimeoutError(str(e)) from None
+
+    def execute_goal(self, trajectory, kind, bringup, timeout):
         """Send ``trajectory`` as one ExecuteTrajectory goal and wait for its result: the
         GoalRun (error code, error string, the motion's statistics). Never sent twice."""
         from . import actions
@@ -306,7 +319,7 @@ def run_kind(s: Session, kind, q0, args, bringup, log, planned=None):
     try:
         start_ns = (s.last_stamp_ns + START_DELAY_NS) // SIM_TICK_NS * SIM_TICK_NS
         set_ns(traj.header.stamp, start_ns)
-        run = s.execute(traj, kind, bringup, 60 + 30 * planned.duration)
+        run = s.execute_goal(traj, kind, bringup, 60 + 30 * planned.duration)
     finally:
         for n, v in before.items():
             s.set_parameters(n, v, bringup)
