@@ -115,6 +115,7 @@ class Session:
         self.summaries: list = []
         self.last_stamp = -1.0
         self.last_stamp_ns = -1
+        self.last_actual = None  # actual positions of the newest tracking error
         deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -136,6 +137,7 @@ class Session:
                     m = deserialize_message(data, TrackingError)
                     stamp = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
                     self.last_stamp, self.last_stamp_ns = stamp, to_ns(m.header.stamp)
+                    self.last_actual = m.actual_position
                     self.errors.append((stamp, m.trajectory_time, np.array(m.position_error),
                                         np.array(m.commanded_effort), np.array(m.saturated, bool)))
                 elif topic == "/ct_pid_controller/motion_summary":
@@ -306,6 +308,11 @@ def run_kind(s: Session, kind, q0, args, bringup, log, planned=None):
     if not r.success:
         raise RuntimeError(f"/puma_sim/reset refused the start pose: {r.message}")
     # Let the controller see the reset and settle on the new hold (sim time).
+    # This observer can lag the loop: find the reset in the stream (the arm at the start
+    # pose), then let the controller settle on the new hold for 0.05 s of sim time.
+    at_start = lambda: (s.last_actual is not None  # noqa: E731
+                        and np.abs(np.asarray(s.last_actual) - q0).max() < 1e-3)
+    s.spin_until(at_start, 30, "the controller to see the arm at the start pose", bringup)
     t_reset = s.last_stamp
     s.spin_until(lambda: s.last_stamp >= t_reset + 0.05, 30, "the controller to hold the start pose", bringup)
     if planned is None:
