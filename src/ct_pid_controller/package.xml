@@ -17,7 +17,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <test_depend>python3-pytest</test_depend>
-  <test_depend>minjerk_planner</test_depend>
+  <exec_depend>minjerk_planner</exec_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>

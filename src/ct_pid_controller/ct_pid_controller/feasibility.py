@@ -7,8 +7,10 @@ and the first problem found. What is checked, in order:
 1. joint names (every controlled joint exactly once; others refused): INVALID_JOINTS;
 2. shape and values: at least one point, at most :data:`MAX_POINTS` (the cost of the
    check and of the trajectory's memory is bounded by it), finite strictly increasing
-   times from >= 0, finite values; empty velocities / accelerations mean zero at every
-   knot (each segment then is a rest-to-rest quintic);
+   times from >= 0, finite values; velocities and accelerations are each given at every
+   point or at none: none are fitted (:mod:`.fitting`: the minimum-jerk spline through
+   the positions, or through positions and velocities, from the arm's desired state at
+   the goal's start to rest), accelerations without velocities are refused;
 3. limits on the interpolated curve the controller will follow (its own quintic
    Hermite), not only at the knots: every segment is resampled at spacing
    <= :data:`CHECK_STEP` and at least :data:`MIN_SUBSAMPLES` points inside; joint
@@ -34,6 +36,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from .fitting import fit_accelerations, fit_positions
 from .sampling import Trajectory
 
 MAX_POINTS = 200_000
@@ -130,13 +133,17 @@ def _arrays(names, joint_names, times, pos, vel, acc):
     for label, arr in (("positions", pos), ("velocities", vel), ("accelerations", acc)):
         a = np.asarray(arr if arr is not None else [], dtype=float)
         if a.size == 0 and label != "positions":
-            a = np.zeros((K, len(names)))
+            out.append(None)  # fitted (see fitting.py)
+            continue
         if a.shape != (K, len(names)):
             raise GoalRefused(INVALID_GOAL, f"{label} must have one value per joint name at every "
                                             f"point (shape ({K}, {len(names)})), got {a.shape}"
                                             + ("" if label == "positions" else
-                                               "; leave them all empty for zero at every point"))
+                                               "; or leave them empty at every point to have them fitted"))
         out.append(a)
+    if out[2] is not None and out[1] is None:
+        raise GoalRefused(INVALID_GOAL, "the points carry accelerations but no velocities; give velocities too, "
+                                        "or neither (then both are fitted)")
     if not np.all(np.isfinite(times)):
         k = int(np.argmin(np.isfinite(times)))
         raise GoalRefused(INVALID_GOAL, f"time_from_start of point {k} is not finite")
@@ -147,12 +154,14 @@ def _arrays(names, joint_names, times, pos, vel, acc):
         raise GoalRefused(INVALID_GOAL, f"time_from_start must increase strictly: point {k + 1} at "
                                         f"{times[k + 1]} s does not follow point {k} at {times[k]} s")
     for label, a in zip(("positions", "velocities", "accelerations"), out):
+        if a is None:
+            continue
         bad = ~np.isfinite(a)
         if bad.any():
             k, j = np.argwhere(bad)[0]
             raise GoalRefused(INVALID_GOAL, f"non-finite {label[:-1]} at point {k}, joint {names[j]}: {a[k, j]}")
     if idx is not None:
-        out = [a[:, idx] for a in out]
+        out = [None if a is None else a[:, idx] for a in out]
     return times, out
 
 
@@ -204,24 +213,58 @@ def _check_torque(t, state, dynamics, tau_limit, joint_names) -> None:
                                         f"(the controller's model), beyond its limit {_fmt(tau_limit[j])} N m")
 
 
+def _fit(times, p, v, start):
+    """Fill in what the points do not carry (:mod:`.fitting`); returns v, a and what was fitted."""
+    moving = start is not None and (np.any(np.asarray(start.qd) != 0) or np.any(np.asarray(start.qdd) != 0))
+    if moving and times[0] > 0.0:
+        raise GoalRefused(INVALID_GOAL, f"the first point is at time_from_start {times[0]} s while the arm moves; "
+                                        "a trajectory to be fitted from a moving state must start at 0 s")
+    try:
+        if v is None:
+            v, a = fit_positions(times, p, start)
+            return v, a, "positions"
+        return v, fit_accelerations(times, p, v, start), "velocities"
+    except (ValueError, np.linalg.LinAlgError) as e:
+        raise GoalRefused(INVALID_GOAL, f"cannot fit the minimum-jerk spline through the points: {e}") from None
+
+
 def check_trajectory(names, joint_names, times, pos, vel=None, acc=None, limits: Limits | None = None,
                      dynamics: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None,
-                     slack: float = LIMIT_SLACK) -> Trajectory:
+                     slack: float = LIMIT_SLACK, start=None) -> Trajectory:
     """The goal's trajectory in ``joint_names`` order, or GoalRefused (module docstring).
 
     ``dynamics(q, qd, qdd)`` with arrays (m, n) returns the feedforward torques (m, n);
-    ``slack``: the fraction by which v/a/j (and torque) may pass their limits."""
+    ``slack``: the fraction by which v/a/j (and torque) may pass their limits; ``start``
+    (``qd``, ``qdd`` in ``joint_names`` order; None = rest): the arm's desired state at
+    the goal's start, where a fit begins. A fitted trajectory has ``fitted`` set
+    ("positions" or "velocities") and ``fit_start`` = ``start``."""
     joint_names = [str(x) for x in joint_names]
     times, (p, v, a) = _arrays(names, joint_names, times, pos, vel, acc)
+    fitted = ""
+    if a is None:
+        v, a, fitted = _fit(times, p, v, start)
     traj = Trajectory(times, p, v, a, joint_names)
+    traj.fitted, traj.fit_start = fitted, (start if fitted else None)
     if limits is None:
         return traj
+    try:
+        _check_limits(traj, times, p, v, a, limits, dynamics, slack, joint_names)
+    except GoalRefused as e:
+        if fitted and not e.reason.startswith("position"):
+            what = "positions" if fitted == "positions" else "positions and velocities"
+            raise GoalRefused(e.code, f"{e.reason}, on the minimum-jerk spline fitted through the points' "
+                                      f"{what} at their times: give the points more time") from None
+        raise
+    return traj
+
+
+def _check_limits(traj, times, p, v, a, limits, dynamics, slack, joint_names) -> None:
     check_samples(times, (p, v, a, None), limits._replace(j_max=None), joint_names, slack=slack)  # knots first
     tau_limit = limits.tau_max * (1.0 + slack)
     if len(times) == 1:
         if dynamics is not None:
             _check_torque(times, (p, v, a), dynamics, tau_limit, joint_names)
-        return traj
+        return
     seg, tau = resample_times(times)
     # evenly thinned torque samples; the resampling starts every segment at its knot
     keep_every = max(1, math.ceil(len(seg) / MAX_TORQUE_POINTS))
@@ -236,7 +279,6 @@ def check_trajectory(names, joint_names, times, pos, vel=None, acc=None, limits:
         time.sleep(0)  # let the control thread have the GIL between chunks
     if dynamics is not None:
         _check_torque(times[-1:], (p[-1:], v[-1:], a[-1:]), dynamics, tau_limit, joint_names)
-    return traj
 
 
 def model_dynamics(model, data, friction=None):

@@ -20,6 +20,11 @@ It converts messages and calls the ROS-free core; what the arm does is decided t
 * ``/puma_sim/commander`` (std_msgs/String, transient local): when another commander holds
   the arm, the running goal ends ABORTED_LOST_ARM and nothing is commanded until the arm
   is free. Never published (a sim without the claim): the controller just commands.
+* ``/ct_pid_controller/desired_state`` (minjerk_interfaces/srv/DesiredState): the desired
+  (q, q', q'') at a sim time from the latest tick on (0 = the latest tick), for a planner
+  that splices a new goal at a stamp ahead (:meth:`.supervisor.Supervisor.desired_state`).
+* A trajectory may carry positions only, or positions and velocities: the rest is fitted
+  (:mod:`.fitting`) from the desired state at its start, then checked like any goal.
 * ``~/motion_summary`` (reliable, transient local, depth 10) when a goal ends, and
   ``/diagnostics``.
 
@@ -56,6 +61,7 @@ from minjerk_common.spin import run
 from minjerk_common.stamps import set_ns, to_ns
 from minjerk_interfaces.action import ExecuteTrajectory
 from minjerk_interfaces.msg import MotionSummary, TrackingError
+from minjerk_interfaces.srv import DesiredState
 from puma_description import load_table, urdf_path
 
 from . import feasibility as codes
@@ -206,6 +212,7 @@ class CtPidControllerNode(Node):
                                    cancel_callback=self._on_cancel,
                                    # a client that falls behind a fast lockstep sim still gets every one
                                    feedback_pub_qos_profile=QoSProfile(depth=100))
+        self.create_service(DesiredState, N.DESIRED_STATE, self.on_desired_state)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.01, self.on_watchdog, clock=steady)
         self.create_timer(p.diagnostics_period, self.publish_diagnostics, clock=steady)
@@ -258,17 +265,28 @@ class CtPidControllerNode(Node):
         else:
             self.get_logger().error(text)
 
+    def _fit_start(self, stamp_ns: int):
+        """The desired state a fit begins from: at the goal's stamp (0 = the latest tick), as
+        the running goal (or the hold) has it now; None before any state or for a past stamp
+        (refused later anyway)."""
+        s = self.supervisor
+        if s.last_t_ns is None or (stamp_ns and stamp_ns <= s.last_t_ns):
+            return None
+        return s.desired_at(stamp_ns or s.last_t_ns)
+
     def _submit(self, gid: str, traj: JointTrajectory, kind: str, path=(), goal=(), goal_time=0.0) -> None:
         """Check the goal in the worker; the result comes back through ``_checked``."""
         limits, dynamics = self._limits()
         slack = self.params.limit_slack
         defaults = self.supervisor.config.tolerances
         names = list(self.table.joint_names)
+        start = self._fit_start(to_ns(traj.header.stamp))  # here, not in the worker: the supervisor is not shared
 
         def check():
             try:
                 times, pos, vel, acc = trajectory_arrays(traj)
-                t = check_trajectory(traj.joint_names, names, times, pos, vel, acc, limits, dynamics, slack)
+                t = check_trajectory(traj.joint_names, names, times, pos, vel, acc, limits, dynamics, slack,
+                                     start=start)
                 tol = resolve_tolerances(defaults, names, path, goal, goal_time)
                 self._checked.put(Goal(gid, t, kind, to_ns(traj.header.stamp), tol))
             except GoalRefused as e:
@@ -430,6 +448,25 @@ class CtPidControllerNode(Node):
         m.commanded_effort = _f64(np.asarray(tk.command)[o])
         m.saturated = np.asarray(tk.saturated)[o].tolist()
         self.err_pub.publish(m)
+
+    def on_desired_state(self, req, res):
+        """The desired (q, q', q'') at ``req.stamp`` (0 = the latest tick), in ``joint_names`` order."""
+        self._drain()  # goals checked meanwhile count
+        try:
+            a = self.supervisor.desired_state(to_ns(req.stamp))
+        except ValueError as e:
+            res.success, res.message = False, str(e)
+            return res
+        o = self._out
+        res.success = True
+        set_ns(res.stamp, a.t_ns)
+        res.joint_names = self.joint_names
+        res.position, res.velocity, res.acceleration = (_f64(x[o]) for x in a.desired)
+        res.moving = bool(a.moving)
+        entry = self._goals.get(a.goal_id)
+        res.goal_id = a.goal_id if entry is not None and entry[0] is not None else ""
+        res.message = ("moving" if a.moving else "holding") + (f" (goal {res.goal_id})" if res.goal_id else "")
+        return res
 
     def on_commander(self, msg: String) -> None:
         self.holder = msg.data

@@ -72,6 +72,8 @@ class Trajectory:
         if K > 1 and np.any(np.diff(self.times) <= 0.0):
             raise ValueError("trajectory times must be strictly increasing")
         self.joint_names = tuple(joint_names)
+        self.fitted = ""  # what feasibility.check_trajectory fitted ("positions", "velocities")
+        self.fit_start = None  # the desired state at the start that a fit began from
         self.n = self.positions.shape[1]
         self._times_list = self.times.tolist()
         self._coef = (quintic_hermite_coefficients(self.times, self.positions, self.velocities,

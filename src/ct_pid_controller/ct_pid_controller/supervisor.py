@@ -13,7 +13,13 @@ Calls and what they return:
 * ``tick(t_ns, q, qd)`` -> :class:`Tick`: the command (None = send nothing), the tracking
   data and the events of this tick;
 * ``bad_state(t_ns, reason)`` -> :class:`Tick` repeating the last good command;
-* ``cancel(goal_id)``, ``state_timeout(reason)``, ``commander(holder)`` -> events.
+* ``cancel(goal_id)``, ``state_timeout(reason)``, ``commander(holder)`` -> events;
+* ``desired_state(t_ns)`` -> :class:`DesiredQuery`: the desired (q, q', q'') at a sim time
+  from the latest tick on, of what will run then as far as it is known now (the running
+  goal, its stop or the hold, or a waiting goal from its start stamp on). A planner
+  that replans mid-motion asks for it at a stamp a few ticks ahead, plans from it and
+  sends the new goal with that stamp: under ``replace`` the new goal takes over at
+  exactly that stamp, so q, q', q'' are continuous there.
 
 States: *holding* (before any goal, and after each one: the law with (q_hold, 0, 0));
 a goal *waits* until its start stamp (0 = the next tick) while the arm does what it did;
@@ -25,11 +31,14 @@ it *runs*; it ends
 * PATH_TOLERANCE_VIOLATED when |e| or |e'| leaves the path tolerance while it runs; the
   arm then stops smoothly (:mod:`.stopping`) and holds;
 * PREEMPTED when a newer goal starts (policy ``replace``; it must start within
-  start_tolerance of the desired state at its start); with policy ``reject`` a goal
-  offered while one waits or runs is refused at once;
+  start_tolerance of the desired state at its start, and it takes over at its start
+  stamp exactly); with policy ``reject`` a goal offered while one waits or runs is
+  refused at once. A goal whose velocities/accelerations were fitted from the desired
+  state at its stamp is refused when that state changed meanwhile (a newer goal, a
+  cancel): its fit no longer joins the motion smoothly;
 * CANCELED after a cancel: the arm stops smoothly from its current desired state
-  (continuous desired acceleration, within the v/a limits); the result comes when it is
-  at rest (a waiting goal ends at once);
+  (:mod:`.stopping`: the shortest stop within v/a/j, continuous desired acceleration);
+  the result comes when it is at rest (a waiting goal ends at once);
 * ABORTED_STATE_TIMEOUT (no states: nothing is commanded until states come back, then
   the arm holds where it is), ABORTED_STATE_JUMP (a stamp going back or a position
   jump, e.g. a sim reset: hold the new position), ABORTED_BAD_STATE (a non-finite or
@@ -43,7 +52,7 @@ answered) gets the same command again.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -151,6 +160,16 @@ class Finished:
         return outcome_of(self.code)
 
 
+class DesiredQuery(NamedTuple):
+    """Answer of :meth:`Supervisor.desired_state`: the time answered (ns), the desired
+    state, whether a goal (or a stop) is moving the arm then, and that goal's id."""
+
+    t_ns: int
+    desired: DesiredState
+    moving: bool
+    goal_id: str
+
+
 @dataclass
 class Tick:
     """One tick's answer. ``command`` None: send nothing for this state."""
@@ -188,6 +207,8 @@ class Supervisor:
                  log: Callable[[str, str], None] | None = None):
         if config.policy not in POLICIES:
             raise ValueError(f"policy must be one of {POLICIES}, got {config.policy!r}")
+        if config.j_max is None:
+            raise ValueError("SupervisorConfig.j_max is needed: the smooth stop is jerk-limited")
         self.controller = controller
         self.config = config
         self.n = controller.n
@@ -238,6 +259,28 @@ class Supervisor:
             return DesiredState(self.last_q.copy(), np.zeros(self.n), np.zeros(self.n))
         return h
 
+    def desired_state(self, t_ns: int = 0) -> DesiredQuery:
+        """The desired state at sim time ``t_ns`` (0 = the latest tick); ValueError before
+        the latest tick (that past is gone) or before any state."""
+        if self.last_t_ns is None:
+            raise ValueError("the controller has no joint state yet (no tick to answer from)")
+        now = self.last_t_ns
+        t = int(t_ns) or now
+        if t < now:
+            raise ValueError(f"stamp {t / NS:.9f} s is before the controller's latest tick {now / NS:.9f} s "
+                             "(sim time); ask for the latest tick (0) or later")
+        p, g = self.pending, self.active
+        if p is not None and p.start_ns and t >= p.start_ns:
+            tt = (t - p.start_ns) / NS
+            return DesiredQuery(t, p.trajectory.sample(tt), tt < p.trajectory.duration, p.goal_id)
+        if g is not None and g.stop is not None:
+            return DesiredQuery(t, self.desired_at(t), (t - g.stop_t0_ns) / NS < g.stop.T, g.goal_id)
+        if g is not None:
+            return DesiredQuery(t, self.desired_at(t), (t - g.t0_ns) / NS < g.trajectory.duration, g.goal_id)
+        if self.stop is not None:
+            return DesiredQuery(t, self.desired_at(t), (t - self.stop_t0_ns) / NS < self.stop.T, "")
+        return DesiredQuery(t, self.desired_at(t), False, "")
+
     # ------------------------------------------------------------------- goals
     def _refuse(self, goal: Goal, code: int, reason: str) -> list:
         self.counts["refused"] += 1
@@ -277,6 +320,21 @@ class Supervisor:
                                 f"the trajectory starts {dev[j]:.6g} rad away from the arm's desired position at "
                                 f"{name} (start {first[j]:.6g}, arm {ref[j]:.6g} rad); start_tolerance is "
                                 f"{self.config.start_tolerance:g} rad")
+        fs = goal.trajectory.fit_start
+        if goal.trajectory.fitted and goal.start_ns:
+            # the fit began from the desired state at the stamp as it was then: it must still be
+            ref_full = self.desired_at(goal.start_ns)
+            v0, a0 = ((np.zeros(self.n), np.zeros(self.n)) if fs is None else
+                      (np.asarray(fs.qd, float), np.asarray(fs.qdd, float)))
+            for what, have, want, unit in (("velocity", v0, ref_full.qd, "rad/s"),
+                                           ("acceleration", a0, ref_full.qdd, "rad/s^2")):
+                gap = np.abs(have - want)
+                if np.any(gap > 1e-9 * (1.0 + np.abs(want))):
+                    j = int(np.argmax(gap))
+                    return self._refuse(goal, codes.INVALID_GOAL,
+                                        f"the arm's desired {what} at the goal's start changed while the goal was "
+                                        f"checked (joint {j + 1}: the fit began from {have[j]:.6g}, now "
+                                        f"{want[j]:.6g} {unit}; a newer goal or a cancel?); send it again")
         if goal.tolerances is None:
             goal.tolerances = self.config.tolerances
         goal.stats = TrackingStats(self.n)
@@ -288,6 +346,8 @@ class Supervisor:
         self.counts["accepted"] += 1
         self.log("info", f"goal {goal.goal_id or '(topic)'} accepted: {goal.kind or 'unnamed'}, "
                          f"{len(goal.trajectory.times)} points, {goal.trajectory.duration:.4f} s"
+                         + (f", {'accelerations' if goal.trajectory.fitted == 'velocities' else 'velocities and accelerations'}"
+                            " fitted" if goal.trajectory.fitted else "")
                          + (f", starts at {goal.start_ns / NS:.6f} s" if goal.start_ns else ""))
         tt = min((now - goal.start_ns) / NS, 0.0) if goal.start_ns else 0.0
         events.append(Feedback(goal.goal_id, now, tt, goal.trajectory.sample(0.0), self.last_q.copy(),

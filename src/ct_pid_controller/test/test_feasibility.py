@@ -7,13 +7,15 @@ from ct_pid_controller import feasibility as codes
 from ct_pid_controller.feasibility import GoalRefused, Limits, check_trajectory, model_dynamics
 from ct_pid_controller.law import Friction
 from ct_pid_controller.model import build_model
-from ct_pid_controller.stopping import peaks, plan_stop
+from ct_pid_controller.stopping import plan_stop
+from minjerk_planner import boundary
 from minjerk_planner.planning import MotionRequest, plan
 from puma_description import load_table
 
 TABLE = load_table()
 NAMES = list(TABLE.joint_names)
 LIM = Limits.from_table(TABLE)
+LIM_VA = LIM._replace(j_max=None)  # for the tests of v/a/position checks (a jerk violation would come first)
 Q0 = np.array([0.1, 0.6, -0.9, 0.2, 0.5, -0.3])
 
 
@@ -48,7 +50,7 @@ def test_names_are_invalid_joints(names, words):
 
 def test_one_rad_step_in_one_ms_is_refused_between_the_knots():
     t, p, v, a = two_points(dq=np.array([1.0, 0, 0, 0, 0, 0]), T=0.001)
-    e = refused(NAMES, NAMES, t, p, v, a, LIM)
+    e = refused(NAMES, NAMES, t, p, v, a, LIM_VA)
     # zero velocity at both knots: only the interpolated curve shows the violation
     assert e.code == codes.INVALID_GOAL and "velocity of joint_1" in e.reason and "limit 8 rad/s" in e.reason
     t_bad = float(e.reason.split("at t = ")[1].split(" s")[0])
@@ -66,7 +68,7 @@ def test_huge_knot_velocity_is_refused_at_that_knot():
 def test_position_limit_between_knots_and_acceleration_limit():
     t, p, v, a = two_points()
     v[0, 0] = 6.0  # overshoot past the first point's position for joint 1 ... within v, a too high
-    e = refused(NAMES, NAMES, t, p, v, a, LIM)
+    e = refused(NAMES, NAMES, t, p, v, a, LIM_VA)
     assert e.code == codes.INVALID_GOAL and "acceleration of joint_1" in e.reason
     # both knots inside the range, the curve between them outside it
     t, p, v, a = two_points(dq=0.0, T=0.5)
@@ -87,7 +89,7 @@ def test_malformed_goals_say_what_is_wrong(mutate, words):
     assert e.code == codes.INVALID_GOAL and words in e.reason, e.reason
 
 
-def test_empty_velocities_and_accelerations_mean_rest_at_every_knot():
+def test_two_points_without_velocities_fit_the_rest_to_rest_quintic():
     t, p, _, _ = two_points()
     traj = check_trajectory(NAMES, NAMES, t, p, [], [], LIM)
     assert np.all(traj.velocities == 0.0)
@@ -122,31 +124,37 @@ def test_result_codes_match_the_action():
 
 # ------------------------------------------------------------------ the stop
 @pytest.mark.parametrize("seed", range(30))
-def test_stop_peaks_are_exact_and_T_is_the_shortest_within_limits(seed):
+def test_stop_is_boundary_stop_within_v_a_j_with_continuous_acceleration(seed):
     rng = np.random.default_rng(seed)
     v0 = rng.uniform(-1, 1, 6) * TABLE.v_max * rng.uniform(0.05, 0.95)
     a0 = rng.uniform(-1, 1, 6) * TABLE.a_max * rng.uniform(0.0, 0.9)
-    stop = plan_stop(Q0, v0, a0, TABLE.v_max, TABLE.a_max)
-    t = np.linspace(0.0, stop.T, 20001)
-    s = [stop.sample(x) for x in t[::50]]
-    dense_v, dense_a, _ = peaks(v0, a0, np.array([[stop.T]]))
-    qd = np.array([x.qd for x in s])
-    qdd = np.array([x.qdd for x in s])
-    # the closed-form peaks bound the sampled curve and are reached
-    assert np.all(np.abs(qd).max(0) <= dense_v[0] + 1e-9) and np.all(np.abs(qdd).max(0) <= dense_a[0] + 1e-9)
-    if stop.within_limits:
-        assert np.all(dense_v[0] <= TABLE.v_max * (1 + 1e-9)) and np.all(dense_a[0] <= TABLE.a_max * (1 + 1e-9))
-        # shortest: a slightly shorter stop breaks a limit
-        v2, a2, _ = peaks(v0, a0, np.array([[stop.T * (1 - 1e-6)]]))
-        assert np.any(v2[0] > TABLE.v_max) or np.any(a2[0] > TABLE.a_max)
+    stop = plan_stop(Q0, v0, a0, TABLE.v_max, TABLE.a_max, TABLE.j_max)
+    ref = boundary.stop(boundary.State(Q0, v0, a0), boundary.Limits(TABLE.v_max, TABLE.a_max, TABLE.j_max))
+    assert stop.within_limits and stop.T == ref.duration
+    t = np.union1d(np.linspace(0.0, stop.T, 20001), stop.trajectory.knots)
+    d = stop.sample(t)
+    jerk = stop.trajectory.derivatives(t, 3)[3]
+    for x, lim in ((d.qd, TABLE.v_max), (d.qdd, TABLE.a_max), (jerk, TABLE.j_max)):
+        assert np.all(np.abs(x) <= lim * (1 + 1e-9))
     np.testing.assert_allclose(stop.sample(0.0).qdd, a0)  # continuous acceleration
-    np.testing.assert_allclose(stop.sample(stop.T).qd, 0.0, atol=1e-12)
+    np.testing.assert_allclose(stop.sample(0.0).qd, v0)
+    assert np.all(stop.sample(stop.T).qd == 0.0) and np.all(stop.sample(stop.T + 1).qdd == 0.0)
+
+
+def test_stop_beyond_the_limits_still_brakes_with_widened_limits_only_where_forced():
+    v0 = TABLE.v_max * np.r_[1.01, 0.5, 0, 0, 0, 0]  # accepted within limit_slack
+    a0 = TABLE.a_max * np.r_[0.0, 1.005, 0, 0, 0, 0]
+    stop = plan_stop(Q0, v0, a0, TABLE.v_max, TABLE.a_max, TABLE.j_max)
+    assert not stop.within_limits and stop.T > 0
+    d = stop.sample(np.linspace(0, stop.T, 5001))
+    assert np.abs(d.qd[:, 0]).max() <= 1.01 * TABLE.v_max[0] * (1 + 1e-9)
+    assert np.abs(d.qdd[:, 0]).max() <= TABLE.a_max[0] * (1 + 1e-9)  # joint 1 brakes within a_max
+    np.testing.assert_allclose(stop.sample(stop.T).qd, 0.0)
 
 
 def test_stop_from_rest_is_immediate():
-    stop = plan_stop(Q0, np.zeros(6), np.zeros(6), TABLE.v_max, TABLE.a_max)
+    stop = plan_stop(Q0, np.zeros(6), np.zeros(6), TABLE.v_max, TABLE.a_max, TABLE.j_max)
     assert stop.T == 0.0 and np.array_equal(stop.sample(0.1).q, Q0)
-
 
 
 def test_knots_microseconds_apart_with_nanosecond_times_overshoot_between_them():
@@ -165,5 +173,5 @@ def test_knots_microseconds_apart_with_nanosecond_times_overshoot_between_them()
     acc[:, 0] = a_max
     check_trajectory(NAMES, NAMES, t, pos, vel, acc, LIM)  # consistent: fine
     t_ns = t + np.array([0.0, 0.0, 0.5e-9])  # half a ns off: what rounding to ns can do
-    e = refused(NAMES, NAMES, t_ns, pos, vel, acc, LIM)
+    e = refused(NAMES, NAMES, t_ns, pos, vel, acc, LIM_VA)
     assert "acceleration of joint_1" in e.reason

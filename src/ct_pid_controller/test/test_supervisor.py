@@ -30,7 +30,7 @@ def tolerances(path=0.05, goal=0.01, goal_time=0.5):
 def make(policy="replace", **kw):
     model, data = build_model(None, TABLE, armature=False)
     ctl = Controller(model, data, make_gains(40.0, N), TABLE.tau_max, integral_limit=0.005, max_dt=0.002)
-    cfg = SupervisorConfig(tolerances(**kw), TABLE.v_max, TABLE.a_max, policy=policy)
+    cfg = SupervisorConfig(tolerances(**kw), TABLE.v_max, TABLE.a_max, TABLE.j_max, policy=policy)
     logs = []
     sup = Supervisor(ctl, cfg, log=lambda lvl, text: logs.append((lvl, text)))
     sup.logs = logs
@@ -165,10 +165,10 @@ def test_cancel_stops_smoothly_within_limits_then_holds():
     qd = np.array([x.qd for x in d])
     qdd = np.array([x.qdd for x in d])
     assert np.all(np.abs(qd) <= TABLE.v_max + 1e-9) and np.all(np.abs(qdd) <= TABLE.a_max + 1e-9)
-    # continuous desired acceleration through the cancel: per tick it changes by one tick's
-    # jerk (< 2% of the acceleration limit), never by a step
-    jumps = np.abs(np.diff(np.vstack([before.qdd, qdd]), axis=0)).max()
-    assert jumps < 0.02 * TABLE.a_max.min(), jumps
+    # continuous desired acceleration through the cancel: per tick it changes by at most one
+    # tick's jerk at the jerk limit, never by a step
+    jumps = np.abs(np.diff(np.vstack([before.qdd, qdd]), axis=0)).max(axis=0)
+    assert np.all(jumps <= TABLE.j_max * 1e-3 * (1 + 1e-9)), jumps
     assert np.abs(qd[-1]).max() == 0.0 and sup.mode == "holding"
     np.testing.assert_allclose(arm.ticks[-1].desired.q, arm.ticks[-2].desired.q)
 
@@ -199,8 +199,8 @@ def test_path_tolerance_violation_aborts_and_stops():
 def test_goal_tolerance_violated_after_goal_time_and_met_when_settled():
     sup = make(goal=1e-3, goal_time=0.2)
     arm = started(sup)
-    sup.offer(Goal("g", planned(Q0, Q0 + 0.1, duration=0.3)))
-    arm.run(300)
+    sup.offer(Goal("g", planned(Q0, Q0 + 0.1, duration=0.4)))  # T_min under the jerk limit is 0.335 s
+    arm.run(400)
     ev = []
     for _ in range(400):  # the arm sticks 5 mrad short of the goal
         arm.t += MS
@@ -208,7 +208,7 @@ def test_goal_tolerance_violated_after_goal_time_and_met_when_settled():
         ev += tk.events
     f = finished(ev)[0]
     assert f.code == codes.GOAL_TOLERANCE_VIOLATED and "goal tolerance" in f.reason
-    assert 0.5 - 0.002 <= f.samples * 1e-3 <= 0.5 + 0.003  # T + goal_time, in ticks
+    assert 0.6 - 0.002 <= f.samples * 1e-3 <= 0.6 + 0.003  # T + goal_time, in ticks
 
 
 def test_stale_state_aborts_stops_commanding_then_holds_the_new_position():
