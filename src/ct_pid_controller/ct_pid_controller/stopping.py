@@ -42,8 +42,24 @@ class Stop(NamedTuple):
         if self.trajectory is None:
             f = self.final_state()
             return f if scalar else DesiredState(*(np.broadcast_to(x, (np.size(t), x.size)).copy() for x in f))
+        if scalar:
+            return self._sample_one(float(t))
         d = self.trajectory.derivatives(np.maximum(np.asarray(t, dtype=float), 0.0), 2)
-        return DesiredState(d[0, 0], d[1, 0], d[2, 0]) if scalar else DesiredState(d[0], d[1], d[2])
+        return DesiredState(d[0], d[1], d[2])
+
+    def _sample_one(self, t: float) -> DesiredState:
+        """One tick: each joint's piece at once (the planner's evaluation loops over joints)."""
+        tr = self.trajectory
+        t = min(max(t, 0.0), self.T)
+        b = tr.breaks  # (n, pieces + 1)
+        k = np.minimum(np.count_nonzero(b[:, 1:] <= t, axis=1), b.shape[1] - 2)
+        rows = np.arange(b.shape[0])
+        x = t - b[rows, k]
+        c = tr.coeffs[rows, k]  # (n, 6) ascending
+        q = ((((c[:, 5] * x + c[:, 4]) * x + c[:, 3]) * x + c[:, 2]) * x + c[:, 1]) * x + c[:, 0]
+        qd = (((5 * c[:, 5] * x + 4 * c[:, 4]) * x + 3 * c[:, 3]) * x + 2 * c[:, 2]) * x + c[:, 1]
+        qdd = ((20 * c[:, 5] * x + 12 * c[:, 4]) * x + 6 * c[:, 3]) * x + 2 * c[:, 2]
+        return DesiredState(q, qd, qdd)
 
     def final_state(self) -> DesiredState:
         z = np.zeros_like(self.q0)

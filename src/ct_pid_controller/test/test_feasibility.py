@@ -136,6 +136,11 @@ def test_stop_is_boundary_stop_within_v_a_j_with_continuous_acceleration(seed):
     jerk = stop.trajectory.derivatives(t, 3)[3]
     for x, lim in ((d.qd, TABLE.v_max), (d.qdd, TABLE.a_max), (jerk, TABLE.j_max)):
         assert np.all(np.abs(x) <= lim * (1 + 1e-9))
+    # the per-tick (scalar) evaluation is the planner's exact one
+    for x in np.r_[t[::997], stop.trajectory.knots]:
+        one, ref_one = stop.sample(float(x)), ref.derivatives([x], 2)[:, 0]
+        for got, want in zip(one, ref_one):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
     np.testing.assert_allclose(stop.sample(0.0).qdd, a0)  # continuous acceleration
     np.testing.assert_allclose(stop.sample(0.0).qd, v0)
     assert np.all(stop.sample(stop.T).qd == 0.0) and np.all(stop.sample(stop.T + 1).qdd == 0.0)
