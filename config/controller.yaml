@@ -3,6 +3,10 @@
 # (path relative to the repository root). Descriptions, units, ranges and which ones are
 # read-only: the node's SCHEMA (ct_pid_controller/node.py; `ros2 param describe` shows them).
 # Torque limits, armature and friction come from the PUMA table (config/puma560.yaml).
+# Goals may carry positions only, or positions + velocities (as JTC accepts them): the rest is
+# fitted (minimum-jerk spline from the desired state at the goal's start to rest), then checked
+# against limit_checks like any goal. /ct_pid_controller/desired_state answers the desired
+# (q, q', q'') at a sim time, for a planner that splices a new goal at a stamp ahead.
 #
 # Gains: tau = M(q) (qdd_d + Kv ed + Kp e + Ki int(e)) + h(q, qd) [+ friction].
 # From natural_frequency w, all three closed-loop poles of s^3 + Kv s^2 + Kp s + Ki
