@@ -266,13 +266,13 @@ class CtPidControllerNode(Node):
             self.get_logger().error(text)
 
     def _fit_start(self, stamp_ns: int):
-        """The desired state a fit begins from: at the goal's stamp (0 = the latest tick), as
-        the running goal (or the hold) has it now; None before any state or for a past stamp
+        """The desired state a fit begins from: the one the goal must join at its stamp (0 = the
+        latest tick), as the supervisor has it now; None before any state or for a past stamp
         (refused later anyway)."""
         s = self.supervisor
         if s.last_t_ns is None or (stamp_ns and stamp_ns <= s.last_t_ns):
             return None
-        return s.desired_at(stamp_ns or s.last_t_ns)
+        return s.join_state(stamp_ns)
 
     def _submit(self, gid: str, traj: JointTrajectory, kind: str, path=(), goal=(), goal_time=0.0) -> None:
         """Check the goal in the worker; the result comes back through ``_checked``."""

@@ -32,8 +32,10 @@ it *runs*; it ends
   arm then stops smoothly (:mod:`.stopping`) and holds;
 * PREEMPTED when a newer goal starts (policy ``replace``; it must start within
   start_tolerance of the desired state at its start, and it takes over at its start
-  stamp exactly); with policy ``reject`` a goal offered while one waits or runs is
-  refused at once. A goal whose velocities/accelerations were fitted from the desired
+  stamp exactly). A goal stamped later than a waiting goal's stamp waits behind it
+  (it continues that goal from its own stamp on, as :meth:`Supervisor.desired_state`
+  answers); any other new goal replaces the waiting ones (they end PREEMPTED before they
+  start). With policy ``reject`` a goal offered while one waits or runs is refused at once. A goal whose velocities/accelerations were fitted from the desired
   state at its stamp is refused when that state changed meanwhile (a newer goal, a
   cancel): its fit no longer joins the motion smoothly;
 * CANCELED after a cancel: the arm stops smoothly from its current desired state
@@ -214,7 +216,9 @@ class Supervisor:
         self.n = controller.n
         self.log = log or (lambda level, text: None)
         self.active: Goal | None = None
-        self.pending: Goal | None = None
+        # goals waiting for their start, by stamp: each continues the one before it from its own
+        # stamp on (a stamp-0 goal waits alone)
+        self.waiting: list[Goal] = []
         self.stop: Stop | None = None  # a goal-less stop (after a path violation)
         self.stop_t0_ns = 0
         self.last_t_ns: int | None = None  # stamp of the last good tick
@@ -231,6 +235,11 @@ class Supervisor:
                        "aborted": 0, "ticks": 0, "bad_states": 0}
 
     # ------------------------------------------------------------------ queries
+    @property
+    def pending(self) -> Goal | None:
+        """The next goal to start, or None."""
+        return self.waiting[0] if self.waiting else None
+
     @property
     def mode(self) -> str:
         if self.lost_to:
@@ -269,10 +278,11 @@ class Supervisor:
         if t < now:
             raise ValueError(f"stamp {t / NS:.9f} s is before the controller's latest tick {now / NS:.9f} s "
                              "(sim time); ask for the latest tick (0) or later")
-        p, g = self.pending, self.active
-        if p is not None and p.start_ns and t >= p.start_ns:
-            tt = (t - p.start_ns) / NS
-            return DesiredQuery(t, p.trajectory.sample(tt), tt < p.trajectory.duration, p.goal_id)
+        g = self.active
+        for p in reversed(self.waiting):
+            if p.start_ns and t >= p.start_ns:
+                tt = (t - p.start_ns) / NS
+                return DesiredQuery(t, p.trajectory.sample(tt), tt < p.trajectory.duration, p.goal_id)
         if g is not None and g.stop is not None:
             return DesiredQuery(t, self.desired_at(t), (t - g.stop_t0_ns) / NS < g.stop.T, g.goal_id)
         if g is not None:
@@ -280,6 +290,23 @@ class Supervisor:
         if self.stop is not None:
             return DesiredQuery(t, self.desired_at(t), (t - self.stop_t0_ns) / NS < self.stop.T, "")
         return DesiredQuery(t, self.desired_at(t), False, "")
+
+    def _ahead(self, start_ns: int) -> list:
+        """The waiting goals a goal stamped ``start_ns`` waits behind (stamped before it); the
+        others it replaces."""
+        if not start_ns:
+            return []
+        return [w for w in self.waiting if w.start_ns and w.start_ns < start_ns]
+
+    def join_state(self, start_ns: int) -> DesiredState:
+        """The desired state a goal stamped ``start_ns`` (0 = the next tick) must join: of the
+        last waiting goal stamped before it, else of what runs now (what
+        :meth:`desired_state` answers for that stamp)."""
+        t = start_ns or self.last_t_ns
+        ahead = self._ahead(start_ns)
+        if ahead:
+            return ahead[-1].trajectory.sample((t - ahead[-1].start_ns) / NS)
+        return self.desired_at(t)
 
     # ------------------------------------------------------------------- goals
     def _refuse(self, goal: Goal, code: int, reason: str) -> list:
@@ -305,12 +332,13 @@ class Supervisor:
             return self._refuse(goal, codes.OLD_HEADER_TIMESTAMP,
                                 f"header.stamp {goal.start_ns / NS:.9f} s is not after the controller's "
                                 f"time {now / NS:.9f} s (sim time); use 0 to start at once")
-        busy = self.active is not None or self.pending is not None
+        busy = self.active is not None or bool(self.waiting)
         if busy and self.config.policy == "reject":
             running = self.active or self.pending
             return self._refuse(goal, codes.INVALID_GOAL, f"goal {running.goal_id or '(topic)'} is running and "
                                                           "new_trajectory_policy is 'reject'")
-        ref = self.desired_at(goal.start_ns or now).q
+        ref_full = self.join_state(goal.start_ns)
+        ref = ref_full.q
         first = goal.trajectory.positions[0]
         dev = np.abs(first - ref)
         if np.any(dev > self.config.start_tolerance):
@@ -323,7 +351,6 @@ class Supervisor:
         fs = goal.trajectory.fit_start
         if goal.trajectory.fitted and goal.start_ns:
             # the fit began from the desired state at the stamp as it was then: it must still be
-            ref_full = self.desired_at(goal.start_ns)
             v0, a0 = ((np.zeros(self.n), np.zeros(self.n)) if fs is None else
                       (np.asarray(fs.qd, float), np.asarray(fs.qdd, float)))
             for what, have, want, unit in (("velocity", v0, ref_full.qd, "rad/s"),
@@ -339,10 +366,11 @@ class Supervisor:
             goal.tolerances = self.config.tolerances
         goal.stats = TrackingStats(self.n)
         events = []
-        if self.pending is not None:
-            events += self._finish_goal(self.pending, codes.PREEMPTED,
+        ahead = self._ahead(goal.start_ns)
+        for w in self.waiting[len(ahead):]:
+            events += self._finish_goal(w, codes.PREEMPTED,
                                         f"replaced by goal {goal.goal_id or '(topic)'} before it started")
-        self.pending = goal
+        self.waiting = ahead + [goal]
         self.counts["accepted"] += 1
         self.log("info", f"goal {goal.goal_id or '(topic)'} accepted: {goal.kind or 'unnamed'}, "
                          f"{len(goal.trajectory.times)} points, {goal.trajectory.duration:.4f} s"
@@ -355,9 +383,16 @@ class Supervisor:
         return events
 
     def cancel(self, goal_id: str) -> list:
-        if self.pending is not None and self.pending.goal_id == goal_id:
-            g, self.pending = self.pending, None
-            return self._finish_goal(g, codes.CANCELED, "canceled before it started")
+        ids = [w.goal_id for w in self.waiting]
+        if goal_id in ids:
+            i = ids.index(goal_id)
+            g, behind = self.waiting[i], self.waiting[i + 1:]
+            self.waiting = self.waiting[:i]
+            events = self._finish_goal(g, codes.CANCELED, "canceled before it started")
+            for b in behind:  # they were to continue the canceled goal: they cannot join anything now
+                events += self._finish_goal(b, codes.CANCELED, f"canceled: goal {g.goal_id or '(topic)'}, which it "
+                                                               "was to follow, was canceled before it started")
+            return events
         g = self.active
         if g is None or g.goal_id != goal_id or g.stop is not None:
             return []
@@ -384,10 +419,11 @@ class Supervisor:
 
     def _abort_all(self, code: int, reason: str) -> list:
         events = []
-        for g in (self.active, self.pending):
+        for g in [self.active] + self.waiting:
             if g is not None:
                 events += self._finish_goal(g, code, reason)
-        self.active = self.pending = None
+        self.active = None
+        self.waiting = []
         self.stop = None
         return events
 
@@ -422,16 +458,17 @@ class Supervisor:
             self.fault = ""
         self.last_q, self.last_qd = q, qd
         p = self.pending
-        if p is not None and (p.start_ns == 0 or t_ns >= p.start_ns):
+        while p is not None and (p.start_ns == 0 or t_ns >= p.start_ns):
             if self.active is not None:
                 old = self.active
                 events += self._finish_goal(old, codes.CANCELED if old.stop is not None else codes.PREEMPTED,
                                             "" if old.stop is not None else
                                             f"replaced by goal {p.goal_id or '(topic)'}")
             self.stop = None
-            self.active, self.pending = p, None
+            self.active = self.waiting.pop(0)
             p.t0_ns = p.start_ns or t_ns
             self._last_feedback_ns = None
+            p = self.pending
         g = self.active
         desired = None
         tt = -1.0

@@ -131,3 +131,39 @@ def test_the_brake_after_a_path_violation_is_within_v_a_j():
         assert np.all(np.abs(d[k]) <= lim * (1 + 1e-9)), k
     arm.run(int(stop.T * 1000) + 5)
     assert sup.mode == "holding" and np.all(arm.ticks[-1].desired.qd == 0.0)
+
+
+def test_replanning_faster_than_the_lead_chains_goals_each_from_the_one_before():
+    """A planner that replans every 10 ms with a 30 ms lead sends a goal while its previous
+    one still waits: the new one continues the waiting one from its own stamp."""
+    sup = make()
+    arm = started(sup)
+    sup.offer(Goal("a", planned(Q0, Q0 + 0.6, duration=1.5)))
+    arm.run(600)
+    stamps, ev = [], []
+    for i, name in enumerate("bcd"):
+        ts = arm.t + 30 * MS
+        q = sup.desired_state(ts)
+        if i:
+            assert q.goal_id == "bcd"[i - 1]  # the waiting goal, from its stamp on
+        ev = sup.offer(Goal(name, planner_goal(q.desired), start_ns=ts))
+        assert [type(e) for e in ev] == [Feedback], ev
+        stamps.append((ts, q.desired))
+        ev += arm.run(10)
+    assert sup.active.goal_id == "b" and [w.goal_id for w in sup.waiting] == ["c", "d"]
+    ev += arm.run(40)
+    by_t = {tk.t_ns: tk for tk in arm.ticks}
+    for ts, want in stamps:  # each takes over at its stamp with the state it was planned from
+        for got, w in zip(by_t[ts].desired, want):
+            assert np.abs(got - w).max() <= 1e-9
+    done = [(f.goal_id, f.code) for f in finished(ev)]
+    assert done == [("a", codes.PREEMPTED), ("b", codes.PREEMPTED), ("c", codes.PREEMPTED)]
+    assert [f.t_ns for f in finished(ev)] == [ts for ts, _ in stamps]  # each ends at the next one's stamp
+    assert sup.active.goal_id == "d" and sup.waiting == []
+    # a goal stamped before the waiting one's stamp replaces it
+    ts = arm.t + 30 * MS
+    sup.offer(Goal("e", planner_goal(sup.desired_state(ts).desired), start_ns=ts))
+    x = sup.desired_state(arm.t + 10 * MS).desired
+    ev = sup.offer(Goal("f", planner_goal(x), start_ns=arm.t + 10 * MS))
+    assert [(f.goal_id, f.code) for f in finished(ev)] == [("e", codes.PREEMPTED)]
+    assert [w.goal_id for w in sup.waiting] == ["f"]
