@@ -27,7 +27,9 @@ def arm(launch, rclpy_node):
                                                        "-p", f"profile:={plant}"])
         ctl = launch("ct_pid_controller", "ct_pid_controller",
                      ros_args=["--params-file", str(CONFIG / "controller.yaml"),
-                               "-p", "armature_compensation:=false", "-p", "friction_compensation:=false"])
+                               "-p", "armature_compensation:=false", "-p", "friction_compensation:=false",
+                               # these tests are not about the watchdog: a loaded 2-core machine can stall 1 s
+                               "-p", "state_timeout:=5.0"])
         c = Client(rclpy_node, [sim, ctl], all_states=False)
         c.sim, c.ctl = sim, ctl
         c.ready()
