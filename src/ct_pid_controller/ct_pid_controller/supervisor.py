@@ -459,6 +459,8 @@ class Supervisor:
         self.last_q, self.last_qd = q, qd
         p = self.pending
         while p is not None and (p.start_ns == 0 or t_ns >= p.start_ns):
+            if self.active is not None or self.stop is not None:
+                self._log_splice(p, t_ns)
             if self.active is not None:
                 old = self.active
                 events += self._finish_goal(old, codes.CANCELED if old.stop is not None else codes.PREEMPTED,
@@ -497,6 +499,15 @@ class Supervisor:
         tick = Tick(t_ns, r.tau, r.saturated, r.e, r.ed, d, tt, q, qd, events)
         self.last_tick = tick
         return tick
+
+    def _log_splice(self, p: Goal, t_ns: int) -> None:
+        """How continuous the take-over of a moving arm is (a planner should make it exact)."""
+        was = self.desired_at(t_ns)
+        now = p.trajectory.sample((t_ns - (p.start_ns or t_ns)) / NS)
+        jumps = [float(np.max(np.abs(a - b))) for a, b in zip(now, was)]
+        level = "info" if max(jumps) <= 1e-9 else "warn"
+        self.log(level, f"goal {p.goal_id or '(topic)'} takes over at {t_ns / NS:.6f} s; desired state jumps by "
+                        f"{jumps[0]:.3g} rad, {jumps[1]:.3g} rad/s, {jumps[2]:.3g} rad/s^2")
 
     def _judge(self, g: Goal, t_ns: int, tt: float, e, ed) -> list:
         if g.stop is not None:  # canceled: done when at rest

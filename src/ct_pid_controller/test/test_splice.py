@@ -95,6 +95,10 @@ def test_a_goal_from_the_desired_state_at_its_stamp_takes_over_there_without_a_j
     for got, want, label in zip(tick.desired, old, ("q", "qd", "qdd")):
         assert np.abs(got - want).max() <= 1e-9, label  # continuous at the splice
     assert [(f.goal_id, f.code) for f in finished(ev)] == [("a", codes.PREEMPTED)]
+    took = [text for lvl, text in sup.logs if "takes over" in text]
+    assert len(took) == 1 and "goal b takes over" in took[0]
+    assert [lvl for lvl, text in sup.logs if "takes over" in text] == ["info"], took  # jumps <= 1e-9
+    print(took[0])
     assert finished(ev)[0].t_ns == ts and sup.active.goal_id == "b" and sup.active.t0_ns == ts
     # the tick before was still the old goal
     np.testing.assert_array_equal(arm.ticks[-2].desired.q, A.sample((ts - MS - t_a0) / NS).q)
@@ -167,3 +171,18 @@ def test_replanning_faster_than_the_lead_chains_goals_each_from_the_one_before()
     ev = sup.offer(Goal("f", planner_goal(x), start_ns=arm.t + 10 * MS))
     assert [(f.goal_id, f.code) for f in finished(ev)] == [("e", codes.PREEMPTED)]
     assert [w.goal_id for w in sup.waiting] == ["f"]
+
+
+def test_a_goal_that_ignores_the_motion_takes_over_with_a_jump_and_says_so():
+    sup = make()
+    arm = started(sup)
+    sup.offer(Goal("a", planned(Q0, Q0 + 0.6, duration=1.5)))
+    arm.run(700)
+    ts = arm.t + 30 * MS
+    x = sup.desired_state(ts).desired
+    sup.offer(Goal("b", planned(x.q, Q1), start_ns=ts))  # from rest at the right position: velocity jumps
+    arm.run(30)
+    took = [(lvl, text) for lvl, text in sup.logs if "takes over" in text]
+    assert len(took) == 1 and took[0][0] == "warn"
+    jump_v = float(took[0][1].split(" rad, ")[1].split(" rad/s")[0])
+    np.testing.assert_allclose(jump_v, np.abs(x.qd).max(), rtol=1e-3)
