@@ -180,7 +180,7 @@ def test_a_goal_that_ignores_the_motion_takes_over_with_a_jump_and_says_so():
     arm.run(700)
     ts = arm.t + 30 * MS
     x = sup.desired_state(ts).desired
-    sup.offer(Goal("b", planned(x.q, Q1), start_ns=ts))  # from rest at the right position: velocity jumps
+    sup.offer(Goal("b", planned(x.q, Q1, duration=1.0), start_ns=ts))  # from rest at the right position: velocity jumps
     arm.run(30)
     took = [(lvl, text) for lvl, text in sup.logs if "takes over" in text]
     assert len(took) == 1 and took[0][0] == "warn"
