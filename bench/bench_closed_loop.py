@@ -511,6 +511,7 @@ def profile_plant(plant, n=2000):
         cmd = JointState()
         cmd.name = list(sim.joint_names)
         cmd.effort = g
+        cmd.header.frame_id = "/bench_closed_loop#0000beef"  # the sim refuses anonymous commands
         pc = time.perf_counter
         us = np.empty(n)
         for i in range(n):

@@ -24,6 +24,7 @@ import argparse
 import os
 import pathlib
 import platform
+import secrets
 import sys
 import time
 from array import array
@@ -48,6 +49,8 @@ class Commander:
         self.pub = node.create_publisher(JointState, "effort_command", 10)
         self.out = JointState()
         self.out.name = [model.names[i] for i in range(1, model.njoints)]
+        # the sim applies commands from one commander only, named in header.frame_id
+        self.out.header.frame_id = f"/bench_sim_lockstep#{secrets.token_hex(4)}"
         self.last_ns = -1
         self.times: list[float] = []
         self.q_first = self.q_last = None

@@ -96,6 +96,7 @@ class MotionRun:
     saturated: np.ndarray  # (m, n) bool
     limit_checks: list = field(default_factory=list)
     ticks: int = 0  # ticks from the reset to the end of the hold
+    trajectory: object = None  # the controller's Trajectory (the interpolant it tracked)
 
     @property
     def window(self) -> list:
@@ -289,7 +290,8 @@ class ClosedLoop:
         sec, nsec = np.divmod(s, NS)
         return MotionRun(kind, goal.goal_id, reset_ns, start_ns, finished, sec.astype(float) + nsec * 1e-9,
                          tts[:k].copy(), err[:k].copy(), eff[:k].copy(), sat[:k].copy(),
-                         sorted(self.params["limit_checks"] if checks is None else checks), ticks)
+                         sorted(self.params["limit_checks"] if checks is None else checks), ticks,
+                         goal.trajectory)
 
     def close(self) -> None:
         self.plant.close()
@@ -302,8 +304,8 @@ def _settings(loop: ClosedLoop, args, start_delay_ns: int) -> dict:
             "commander_id": COMMANDER_ID}
 
 
-def run_experiment(kinds, duration: float = 1.8, plant: str | None = "realistic", dt: float = 0.01,
-                   hold: float = 1.0, start_delay_ns: int | None = None, overrides: dict | None = None,
+def run_experiment(kinds, duration: float = 1.8, plant: str | None = "realistic", dt: float = 0.001,
+                   hold: float = 0.5, start_delay_ns: int | None = None, overrides: dict | None = None,
                    log=None) -> dict:
     """The paper's Section 6 experiment in-process: for each kind, reset to the start pose,
     plan it with the planner core, execute it as reproduce does, and compute reproduce's
