@@ -221,8 +221,12 @@ class ClosedLoop:
         stamp = st.stamp_ns
         s = st.state
         tk = self.supervisor.tick(stamp, s.q, s.qd)
-        if tk.command is not None:
-            st.command((), tk.command, stamp, 0.0, commander=COMMANDER_ID)
+        if tk.command is None:  # lockstep would stand still for ever
+            raise RuntimeError(f"the controller sent no command at t = {stamp / NS:.6f} s "
+                               f"(mode {self.supervisor.mode!r}, fault {self.supervisor.fault!r})")
+        if not st.command((), tk.command, stamp, 0.0, commander=COMMANDER_ID):
+            raise RuntimeError(f"the sim did not step on the command for t = {stamp / NS:.6f} s: "
+                               f"{st.last_error or st.counters.as_dict()}")
         self.ticks += 1
         return stamp, tk
 
