@@ -71,6 +71,15 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default="results", help="output directory (default results/)")
     r.add_argument("--dt", type=float, default=0.001, help="trajectory sample period (s)")
     r.add_argument("--hold", type=float, default=0.5, help="hold at the goal after each motion (s of sim time)")
+    r.add_argument("--in-process", action="store_true",
+                   help="run the same cores in lockstep in this process (no DDS, no recording): the same numbers, "
+                        "faster")
+    r.add_argument("--study", choices=("section5",), default=None,
+                   help="section5: every kind (the paper's four, the Section 5 kinds, TOPP-RA) over a sweep of "
+                        "durations in closed loop, in-process; writes study.json/.csv and figures to --out")
+    r.add_argument("--durations", default=None,
+                   help="--study: comma-separated durations (s) above each kind's minimum (default 1.2,1.5,1.8)")
+    r.add_argument("--study-kinds", default=None, help="--study: comma-separated kinds (default: all seven)")
     return ap
 
 

@@ -303,28 +303,29 @@ def run_kind(s: Session, kind, q0, args, bringup, log, planned=None):
 
     from . import actions
 
-    req = s.Reset.Request(positions=q0.tolist())
-    r = s.call(s.reset_cli, req, 20, bringup)
-    if not r.success:
-        raise RuntimeError(f"/puma_sim/reset refused the start pose: {r.message}")
-    # Let the controller see the reset and settle on the new hold (sim time).
-    # This observer can lag the loop: find the reset in the stream (the arm at the start
-    # pose), then let the controller settle on the new hold for 0.05 s of sim time.
-    at_start = lambda: (s.last_actual is not None  # noqa: E731
-                        and np.abs(np.asarray(s.last_actual) - q0).max() < 1e-3)
-    s.spin_until(at_start, 30, "the controller to see the arm at the start pose", bringup)
-    t_reset = s.last_stamp
-    s.spin_until(lambda: s.last_stamp >= t_reset + 0.05, 30, "the controller to hold the start pose", bringup)
-    if planned is None:
-        planned = plan_kind(kind, q0, args, load_table())
-    first_error = len(s.errors)
-    traj = to_joint_trajectory(planned, planned.joint_names)
     overrides = BASELINE_OVERRIDES.get(kind, {})
+    # Set before the reset: parameter calls take wall time while the loop runs, and the
+    # goal's start stamp is fixed relative to the reset.
     before = {n: {k: s.node_parameters(n, bringup)[k] for k in v} for n, v in overrides.items()}
     for n, v in overrides.items():
         s.set_parameters(n, v, bringup)
     try:
-        start_ns = (s.last_stamp_ns + START_DELAY_NS) // SIM_TICK_NS * SIM_TICK_NS
+        req = s.Reset.Request(positions=q0.tolist())
+        r = s.call(s.reset_cli, req, 20, bringup)
+        if not r.success:
+            raise RuntimeError(f"/puma_sim/reset refused the start pose: {r.message}")
+        # The goal starts START_DELAY_NS after the reset state's stamp, whatever this
+        # observer's lag: the held arm drifts within an encoder count, so the start tick
+        # after the reset decides the numbers (the in-process run stamps the same).
+        reset_ns = reset_stamp_ns(r.message)
+        # Let the controller see the reset and settle on the new hold (sim time).
+        s.spin_until(lambda: s.last_stamp_ns >= reset_ns + 50_000_000, 30,
+                     "the controller to hold the start pose", bringup)
+        if planned is None:
+            planned = plan_kind(kind, q0, args, load_table())
+        first_error = len(s.errors)
+        traj = to_joint_trajectory(planned, planned.joint_names)
+        start_ns = reset_ns + START_DELAY_NS
         set_ns(traj.header.stamp, start_ns)
         run = s.execute_goal(traj, kind, bringup, 60 + 30 * planned.duration)
     finally:
@@ -339,6 +340,18 @@ def run_kind(s: Session, kind, q0, args, bringup, log, planned=None):
     log(f"  {kind:<28} T = {planned.duration:.3f} s (T_min {planned.t_min:.3f} s), goal {run.goal_id} "
         f"{actions.error_code_name(run.error_code)}, max|e2| while moving {1e3 * summary.max_abs_error[JOINT]:.3f} mrad")
     return planned, summary, window, t_end
+
+
+def reset_stamp_ns(message: str) -> int:
+    """The reset state's stamp (ns) from /puma_sim/reset's answer ("..., t = 12.345000 s");
+    stamps are whole ticks of SIM_TICK_NS, so the microseconds it prints are exact."""
+    import re
+
+    m = re.search(r"t = (\d+)\.(\d{6}) s", message)
+    if m is None:
+        raise RuntimeError(f"cannot read the reset's sim time from /puma_sim/reset's answer {message!r}")
+    ns = int(m.group(1)) * 1_000_000_000 + int(m.group(2)) * 1000
+    return round(ns / SIM_TICK_NS) * SIM_TICK_NS
 
 
 def plan_kind(kind, q0, args, table):
@@ -539,28 +552,77 @@ def settings(args, parameters: dict) -> dict:
     from puma_sim.plant import load_sim_config
 
     profile = parameters.get("puma_sim", {}).get("profile", args.plant)
+    engine = "in-process" if getattr(args, "in_process", False) else "ros graph"
     return {"plant": load_sim_config(profile=profile), "parameters": parameters, "mode": "lockstep",
-            "sample_period": args.dt, "hold": args.hold, "configuration": CONFIGURATION,
-            "start_delay_s": START_DELAY_NS * 1e-9, "start": PAPER_START, "goal": PAPER_GOAL}
+            "engine": engine, "sample_period": args.dt, "hold": args.hold, "configuration": CONFIGURATION,
+            "start_delay_s": START_DELAY_NS * 1e-9, "start_stamp": "the reset state's stamp + start_delay_s",
+            "start": PAPER_START, "goal": PAPER_GOAL}
+
+
+def _checked_args(args):
+    """(kinds, out) or None after saying what is wrong."""
+    kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
+    bad = [k for k in kinds if k not in KINDS]
+    if bad or not kinds:
+        print(f"minjerk reproduce: unknown kind(s) {bad}; known: {', '.join(KINDS)}", file=sys.stderr)
+        return None
+    if args.plant not in ("ideal", "realistic"):
+        print(f"minjerk reproduce: --plant must be ideal or realistic, got {args.plant!r}", file=sys.stderr)
+        return None
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    return kinds, out
+
+
+def run_in_process(args) -> int:
+    """``--in-process``: the same motions through the same cores, called in lockstep in this
+    process (:mod:`.inprocess`); the same results.json/.csv and figures, no recording."""
+    from .inprocess import run_experiment
+
+    checked = _checked_args(args)
+    if checked is None:
+        return 2
+    kinds, out = checked
+    t_wall = time.monotonic()
+
+    def log(msg=""):
+        print(msg, flush=True)
+
+    log(f"minjerk reproduce --in-process: Section 6 move, T = {args.duration} s, plant {args.plant}, lockstep, "
+        f"out {out}/")
+    try:
+        r = run_experiment(kinds, args.duration, args.plant, args.dt, args.hold, log=log)
+    except KeyboardInterrupt:
+        log("minjerk reproduce --in-process: interrupted; nothing written")
+        return 130
+    except (RuntimeError, ValueError) as e:
+        log(f"minjerk reproduce --in-process: FAILED: {e}")
+        return 1
+    t = r["timing"]
+    log(f"simulated {t['simulated_s']:.3f} s in {t['run_wall_s']:.2f} s wall: {t['realtime_factor']:.1f}x real time "
+        f"({t['realtime_factor_cpu']:.1f}x over CPU time; start-up {t['startup_wall_s']:.2f} s apart)")
+    doc = write_results(out, r["kinds"], r["plans"], r["settings"]["parameters"], args, None, t_wall, None, None,
+                        log, timing=t)
+    return 0 if doc else 1
 
 
 def run(args) -> int:
+    if getattr(args, "study", None):
+        from . import study
+
+        return study.main_args(args)
+    if getattr(args, "in_process", False):
+        return run_in_process(args)
     from minjerk_common.spin import install_stop
     from puma_description import load_table
 
     from .bringup import Bringup
     from .recording import McapRecorder
 
-    kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
-    bad = [k for k in kinds if k not in KINDS]
-    if bad or not kinds:
-        print(f"minjerk reproduce: unknown kind(s) {bad}; known: {', '.join(KINDS)}", file=sys.stderr)
+    checked = _checked_args(args)
+    if checked is None:
         return 2
-    if args.plant not in ("ideal", "realistic"):
-        print(f"minjerk reproduce: --plant must be ideal or realistic, got {args.plant!r}", file=sys.stderr)
-        return 2
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    kinds, out = checked
     if "ROS_DOMAIN_ID" not in os.environ:
         # A private graph: never disturb (or get disturbed by) a bringup already running.
         os.environ["ROS_DOMAIN_ID"] = str(random.randint(1, 100))
@@ -623,16 +685,19 @@ def run(args) -> int:
     return 0  # the verdict is a finding, not a failure: results.json's "held" carries it
 
 
-def write_results(out, results, plans, parameters, args, recorder, t_wall, interrupted, failed, log) -> dict:
+def write_results(out, results, plans, parameters, args, recorder, t_wall, interrupted, failed, log,
+                  timing=None) -> dict:
     made = figures(out, plans, results)
     claim = verdict(results)
     for r in results.values():
         r.pop("_series")
     doc = {"kinds": results, "claim": claim, "held": claim_held(results), "figures": made,
            "settings": settings(args, parameters),
-           "recording": {"file": "recording.mcap", "messages": recorder.count},
+           "recording": None if recorder is None else {"file": "recording.mcap", "messages": recorder.count},
            "complete": not (interrupted or failed), "interrupted_by": interrupted, "failure": failed,
            "wall_time_s": time.monotonic() - t_wall}
+    if timing is not None:
+        doc["timing"] = timing
     (out / "results.json").write_text(json.dumps(doc, indent=2, default=float))
     cols = ["kind", "t_min", "duration", "peak_jerk_joint2", "jerk_energy_joint2", "max_abs_error_joint2",
             "rms_error_joint2", "max_abs_error_joint2_start", "max_abs_error_joint2_end",
@@ -648,6 +713,7 @@ def write_results(out, results, plans, parameters, args, recorder, t_wall, inter
     for line in claim:
         log(line)
     log("")
-    log(f"wrote {', '.join(sorted(made))}, results.json, results.csv, recording.mcap "
-        f"({recorder.count} messages) to {out}/ in {time.monotonic() - t_wall:.1f} s")
+    rec = "" if recorder is None else f", recording.mcap ({recorder.count} messages)"
+    log(f"wrote {', '.join(sorted(made))}, results.json, results.csv{rec} to {out}/ in "
+        f"{time.monotonic() - t_wall:.1f} s")
     return doc
