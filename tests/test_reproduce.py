@@ -124,3 +124,32 @@ def test_interrupted_run_writes_the_motions_already_done(ros_domain, tmp_path, s
     done = list(res["kinds"])
     assert done[0] == "minmax_jerk" and len(done) < 4
     assert res["kinds"]["minmax_jerk"]["summary"]["outcome"] == "succeeded"
+
+
+def test_in_process_run_writes_the_same_files_without_a_recording(tmp_path):
+    """``--in-process``: no ROS graph (no domain needed), the same outputs but the MCAP."""
+    stdout, res = reproduce(tmp_path, "--in-process", "--kinds", "min_energy,cartesian_constant_velocity",
+                            "--duration", "1.5", "--hold", "0.1")
+    for f in FILES:
+        if f != "recording.mcap":
+            assert (tmp_path / f).stat().st_size > 200, f
+    assert not (tmp_path / "recording.mcap").exists() and res["recording"] is None
+    assert res["settings"]["engine"] == "in-process"
+    cv = res["kinds"]["cartesian_constant_velocity"]
+    assert cv["parameter_overrides"] == {"ct_pid_controller": {"limit_checks": ["position"]}}
+    assert res["timing"]["simulated_s"] > 2 * 1.5 and res["timing"]["realtime_factor"] > 0
+    assert "real time" in stdout and ("HELD" in stdout or "DID NOT HOLD" in stdout)
+
+
+def test_study_section5_from_the_command_line(tmp_path):
+    r = subprocess.run([str(ROOT / "minjerk"), "reproduce", "--study", "section5", "--out", str(tmp_path),
+                        "--study-kinds", "min_energy,toppra", "--durations", "1.8", "--hold", "0.1"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    doc = json.loads((tmp_path / "study.json").read_text())
+    assert {row["kind"] for row in doc["rows"]} == {"min_energy", "toppra"}
+    assert all(row["outcome"] == "succeeded" for row in doc["rows"])
+    assert (tmp_path / "study_error_vs_duration.png").exists() and (tmp_path / "study.csv").exists()
+    bad = subprocess.run([str(ROOT / "minjerk"), "reproduce", "--study", "section5", "--out", str(tmp_path),
+                          "--study-kinds", "quickest"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "unknown study kind" in bad.stderr
