@@ -370,14 +370,18 @@ def metrics(kind, planned, summary, window, args):
     e = np.array([w[2] for w in window])
     moving = ttraj >= 0
     t0 = stamps[moving][0] if moving.any() else stamps[0]
-    rel = stamps - t0  # time since the motion started (s)
+    # The windows in whole ns since the start: float differences of absolute stamps put
+    # the tick at exactly T (or T + hold) on either side depending on the absolute time.
+    rel_ns = np.round((stamps - t0) * 1e9).astype(np.int64)
+    rel = rel_ns * 1e-9  # time since the motion started (s)
     T = planned.duration
     e2 = e[:, JOINT]
     j2 = planned.qddd[:, JOINT]
     tt = planned.time
-    hold = (rel > T) & (rel <= T + args.hold)
-    start_w = (rel >= 0) & (rel <= END_WINDOW * T)
-    end_w = (rel >= (1 - END_WINDOW) * T) & (rel <= T + args.hold)
+    T_ns, end_ns = round(T * 1e9), round((T + args.hold) * 1e9)
+    hold = (rel_ns > T_ns) & (rel_ns <= end_ns)
+    start_w = (rel_ns >= 0) & (rel_ns <= round(END_WINDOW * T * 1e9))
+    end_w = (rel_ns >= round((1 - END_WINDOW) * T * 1e9)) & (rel_ns <= end_ns)
     return {
         "kind": kind,
         "t_min": float(planned.t_min),
