@@ -42,11 +42,15 @@ CONFIGURATION = "right up flip"
 JOINT = 1  # joint 2, the paper's representative joint
 # Fraction of T at each end that counts as "the start" and "the end" of a motion.
 END_WINDOW = 0.2
-# Each motion starts this long (sim time) after the latest tick this observer has seen.
-# The observer takes every tick of four 1 kHz topics and can lag the lockstep loop by up
-# to its queue depth (1000 messages: 1 s of sim time); the goal must reach the controller
-# before its start tick, or it is refused (OLD_HEADER_TIMESTAMP).
-START_DELAY_NS = 2_000_000_000
+# Each motion starts this long (sim time) after its reset state's stamp, so that the
+# in-process run (which stamps the same) starts it on the same tick: the held arm drifts
+# within an encoder count, so another start tick gives other numbers. The observer takes
+# every tick of four 1 kHz topics and can lag the lockstep loop by up to its queue depth
+# (1000 messages: 1 s of sim time), and the goal must reach the controller before its
+# start tick; one that comes too late is refused (OLD_HEADER_TIMESTAMP) and the motion is
+# tried again from a new reset, up to START_ATTEMPTS times.
+START_DELAY_NS = 3_000_000_000
+START_ATTEMPTS = 3
 SIM_TICK_NS = 1_000_000
 NODES = ("puma_sim", "ct_pid_controller", "minjerk_planner")
 # The paper's constant-velocity baseline is infeasible by design (its velocity steps are
@@ -295,7 +299,7 @@ class Session:
 
 def run_kind(s: Session, kind, q0, args, bringup, log, planned=None):
     """Reset to the start, plan ``kind`` with the core (unless ``planned`` is given), execute
-    it as one goal stamped to start START_DELAY_NS after the hold, hold; returns the
+    it as one goal stamped to start START_DELAY_NS after the reset state, hold; returns the
     response-like plan, the result's MotionSummary, its error window and the end time."""
     from minjerk_common.stamps import set_ns
     from minjerk_planner.node import to_joint_trajectory
@@ -309,25 +313,26 @@ def run_kind(s: Session, kind, q0, args, bringup, log, planned=None):
     before = {n: {k: s.node_parameters(n, bringup)[k] for k in v} for n, v in overrides.items()}
     for n, v in overrides.items():
         s.set_parameters(n, v, bringup)
+    if planned is None:
+        planned = plan_kind(kind, q0, args, load_table())
+    traj = to_joint_trajectory(planned, planned.joint_names)
     try:
-        req = s.Reset.Request(positions=q0.tolist())
-        r = s.call(s.reset_cli, req, 20, bringup)
-        if not r.success:
-            raise RuntimeError(f"/puma_sim/reset refused the start pose: {r.message}")
-        # The goal starts START_DELAY_NS after the reset state's stamp, whatever this
-        # observer's lag: the held arm drifts within an encoder count, so the start tick
-        # after the reset decides the numbers (the in-process run stamps the same).
-        reset_ns = reset_stamp_ns(r.message)
-        # Let the controller see the reset and settle on the new hold (sim time).
-        s.spin_until(lambda: s.last_stamp_ns >= reset_ns + 50_000_000, 30,
-                     "the controller to hold the start pose", bringup)
-        if planned is None:
-            planned = plan_kind(kind, q0, args, load_table())
-        first_error = len(s.errors)
-        traj = to_joint_trajectory(planned, planned.joint_names)
-        start_ns = reset_ns + START_DELAY_NS
-        set_ns(traj.header.stamp, start_ns)
-        run = s.execute_goal(traj, kind, bringup, 60 + 30 * planned.duration)
+        for attempt in range(1, START_ATTEMPTS + 1):
+            req = s.Reset.Request(positions=q0.tolist())
+            r = s.call(s.reset_cli, req, 20, bringup)
+            if not r.success:
+                raise RuntimeError(f"/puma_sim/reset refused the start pose: {r.message}")
+            reset_ns = reset_stamp_ns(r.message)
+            # The controller has taken the reset state once its answer to it is in the stream
+            # (a goal offered before that would start from the old hold).
+            s.spin_until(lambda: s.last_stamp_ns >= reset_ns, 30, "the controller to see the reset", bringup)
+            first_error = len(s.errors)
+            set_ns(traj.header.stamp, reset_ns + START_DELAY_NS)
+            run = s.execute_goal(traj, kind, bringup, 60 + 30 * planned.duration)
+            if run.error_code != s.ExecuteTrajectory.Result.OLD_HEADER_TIMESTAMP or attempt == START_ATTEMPTS:
+                break
+            log(f"  {kind}: the goal reached the controller after its start ({run.describe()}); "
+                f"again from a new reset ({attempt + 1} of {START_ATTEMPTS})")
     finally:
         for n, v in before.items():
             s.set_parameters(n, v, bringup)
