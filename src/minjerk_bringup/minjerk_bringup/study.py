@@ -206,8 +206,8 @@ def run_one(loop, line: Line, kind: str, T: float, start_delay_ns: int, hold: fl
             f = e.finished
             row["refusals"].append({"limit_checks": list(checks), "error_code": int(f.code), "reason": f.reason})
             if f.samples:  # it ran and failed (not a refusal): that is the result
-                run = None
-                row.update(outcome=f.outcome, error_code=int(f.code), error_string=f.reason)
+                row.update(outcome=f.outcome, error_code=int(f.code), error_string=f.reason,
+                           limit_checks=sorted(checks), relaxed=sorted(set(ALL_CHECKS) - set(checks)))
                 break
             continue
         row["limit_checks"] = sorted(checks)
