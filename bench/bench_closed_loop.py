@@ -106,27 +106,42 @@ def single_child(a) -> int:
             print(f"BENCH_HELD {stamps[-1]}", flush=True)
     sim._publish_state = timed_publish
 
-    finish = ctrl._finish
+    # The controller's Supervisor decides; its offer (accepted = a Feedback event), the
+    # tick a goal starts on (its t0) and the node's _finished (the summary) are hooked.
+    sup_ = ctrl.supervisor
+    offer, tick, finished = sup_.offer, sup_.tick, ctrl._finished
+    started = {}
 
-    def timed_finish(outcome, t):
-        m = ctrl.motion
-        finish(outcome, t)
-        snapshot("finished", outcome=outcome, kind=m.kind, start=m.start, end=t)
-        hold_until[0] = int(round((t + HOLD) * NS))
-        print(f"BENCH_MOTION {outcome} {m.start:.6f} {t:.6f}", flush=True)
-    ctrl._finish = timed_finish
-
-    def on_accept():
-        if ctrl.pending is not None:
+    def hooked_offer(goal):
+        events = offer(goal)
+        if any(type(e).__name__ == "Feedback" for e in events):
             snapshot("accepted")
+        return events
+
+    def hooked_tick(t_ns, q, qd):
+        r = tick(t_ns, q, qd)
+        g = sup_.active
+        if g is not None and g.t0_ns is not None:
+            started.setdefault(g.goal_id, g.t0_ns)
+        return r
+
+    def timed_finished(f, entry):
+        finished(f, entry)
+        t0 = started.pop(f.goal_id, None)
+        if t0 is None:  # refused, or ended before it started
+            return
+        start, t = t0 / NS, f.t_ns / NS
+        snapshot("finished", outcome=f.outcome, kind=f.kind, start=start, end=t)
+        hold_until[0] = int(round((t + HOLD) * NS))
+        print(f"BENCH_MOTION {f.outcome} {start:.6f} {t:.6f}", flush=True)
+    sup_.offer, sup_.tick, ctrl._finished = hooked_offer, hooked_tick, timed_finished
 
     for node in nodes:
         nm = node.get_name()
         for sub in node.subscriptions:
             key = f"{nm}: {sub.topic_name}"
             stats[key] = [0, 0.0]
-            after = on_accept if node is ctrl and sub.topic_name.endswith("joint_trajectory") else None
-            sub.callback = timed(sub.callback, stats[key], after)
+            sub.callback = timed(sub.callback, stats[key])
         for tmr in node.timers:
             key = f"{nm}: timer {tmr.timer_period_ns / 1e9:g} s"
             stats.setdefault(key, [0, 0.0])
