@@ -19,8 +19,9 @@ do with each message:
 
 Because lockstep is deterministic and nothing here depends on wall time, the
 per-motion statistics equal the graph run's when both start each motion on the same
-tick after its reset (what is measured is in bench/README.md, tests in
-tests/test_inprocess.py). The engine is also the one studies with many runs use
+tick after its reset (up to the last bits of the law's float dt, which depend on the
+absolute sim time; see tests/test_inprocess_vs_graph.py and test/test_inprocess.py).
+The engine is also the one studies with many runs use
 (:mod:`.study`): limit checks can be set per motion, and what was relaxed is returned.
 """
 from __future__ import annotations

@@ -191,8 +191,6 @@ def tracked_jerk(trajectory) -> tuple[np.ndarray, np.ndarray]:
 
 def run_one(loop, line: Line, kind: str, T: float, start_delay_ns: int, hold: float) -> dict:
     """One closed-loop run; the row of the results (a refused or failed goal is a row too)."""
-    from ct_pid_controller.feasibility import GoalRefused  # noqa: F401  (raised through execute)
-
     t0 = time.perf_counter()
     m = line.motion(kind, T)
     t_plan = time.perf_counter() - t0
@@ -260,7 +258,7 @@ def run_study(kinds=STUDY_KINDS, durations=DEFAULT_DURATIONS, plant: str = "real
         minima = {k: line.minimum(k) for k in kinds}
         smooth = [k for k in kinds if k in SMOOTH_KINDS]
         common = math.ceil(max(minima[k] for k in smooth) * 1000) / 1000 if smooth else None
-        log(f"study section5: minimum durations " + ", ".join(f"{k} {v:.4f} s" for k, v in minima.items())
+        log("study section5: minimum durations " + ", ".join(f"{k} {v:.4f} s" for k, v in minima.items())
             + (f"; common duration {common:.3f} s" if common else ""))
         rows = []
         for kind in kinds:
@@ -365,6 +363,8 @@ def figures(out: pathlib.Path, doc: dict) -> dict:
 
 def main_args(args) -> int:
     """``reproduce --study section5``: run, write, print."""
+    import sys
+
     def log(msg=""):
         print(msg, flush=True)
 
@@ -373,7 +373,7 @@ def main_args(args) -> int:
     try:
         doc = run_study(kinds, durations, plant=args.plant, dt=args.dt, hold=args.hold, log=log)
     except ValueError as e:
-        print(f"minjerk reproduce --study: {e}", file=__import__("sys").stderr)
+        print(f"minjerk reproduce --study: {e}", file=sys.stderr)
         return 2
     write(pathlib.Path(args.out), doc, log)
     return 0
