@@ -3,8 +3,8 @@
 Brings the suite up (simulator, controller, planner as processes), then for
 each kind: resets the arm to the start pose, plans T = 1.8 s with the planner
 core, executes it as an ExecuteTrajectory goal of the computed-torque/PID
-controller, stamped to start a fixed sim-time delay after the hold (protocol 2
-of CONTRACTS.md, so every motion starts on a known tick), and records every
+controller, stamped to start a fixed sim-time delay after the reset state's stamp
+(protocol 2 of CONTRACTS.md, so every motion starts on a known tick), and records every
 topic. The per-joint statistics are the ones the controller reports in the goal's
 result; the recorded error stream adds only what the controller does not
 measure (joint 2 in the first and last 20 % of the motion and in the hold, and
@@ -14,6 +14,10 @@ between two ticks: the running goal is canceled and the results of the motions
 already done are written. Writes the paper's Figures 1-5, ``results.json``,
 ``results.csv`` and an MCAP recording, prints the table, and says whether the
 paper's claim held on this plant.
+
+``--in-process`` runs the same motions through the same cores in lockstep in this
+process (:mod:`.inprocess`, no DDS, no recording) and writes the same files with the
+same numbers; ``--study section5`` runs the closed-loop study of :mod:`.study`.
 """
 from __future__ import annotations
 
