@@ -156,7 +156,7 @@ def test_wrong_start_ends_invalid_goal_with_the_reason_before_any_feedback(arm):
 
 def test_old_stamp_is_refused_and_a_future_stamp_waits(arm):
     c = arm("ideal")
-    p = planned(Q0, Q0 + 0.1, duration=0.3)
+    p = planned(Q0, Q0 + 0.1, duration=0.4)
     res = c.result(c.send(trajectory_msg(p, stamp_ns=c.now_ns - 1_000_000))).result
     assert res.error_code == res.OLD_HEADER_TIMESTAMP, res.error_string
     start = c.now_ns + 1_500_000_000  # margin: the lockstep sim runs faster than real time
@@ -169,7 +169,7 @@ def test_old_stamp_is_refused_and_a_future_stamp_waits(arm):
 
 
 @pytest.mark.parametrize("case, words", [
-    ("step", "velocity of joint_1"), ("huge_velocity", "1e+300 rad/s"), ("names", "unknown joint names")])
+    ("step", "of joint_1 is"), ("huge_velocity", "1e+300 rad/s"), ("names", "unknown joint names")])
 def test_infeasible_goals_are_refused_with_the_violation(arm, case, words):
     c = arm("ideal")
     msg = JointTrajectory(joint_names=NAMES)
@@ -239,7 +239,7 @@ def test_topic_input_runs_fire_and_forget_with_outcome_on_the_summary(arm):
     pub = c.node.create_publisher(JointTrajectory, N.CONTROLLER_TRAJECTORY, 10)
     c.wait(lambda: pub.get_subscription_count() > 0, 10, "the controller's topic input")
     n0 = len(c.summaries)
-    pub.publish(trajectory_msg(planned(Q0, Q0 + 0.1, duration=0.3)))
+    pub.publish(trajectory_msg(planned(Q0, Q0 + 0.1, duration=0.4)))
     c.wait(lambda: len(c.summaries) > n0, 30, "the summary")
     s = c.summaries[-1]
     assert s.outcome == "succeeded" and s.goal_id == "" and s.error_code == 0

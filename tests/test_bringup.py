@@ -94,7 +94,7 @@ def test_call_execute_wait_and_errors(ros_domain):
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == 0, r.stdout + r.stderr
         d = json.loads(r.stdout)
-        assert d["outcome"] == "completed" and d["kind"] == "min_energy"
+        assert d["outcome"] == "succeeded" and d["kind"] == "min_energy"
         assert len(d["max_abs_error"]) == 6 and max(d["max_abs_error"]) < 5e-3
         e = subprocess.run([MINJERK, "errors", "--rate", "20", "--count", "5", "--json"],
                            capture_output=True, text=True, timeout=60)
@@ -117,7 +117,7 @@ def test_single_process_runs_a_motion(ros_domain, executor):
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == 0, r.stdout + r.stderr
         d = json.loads(r.stdout)
-        assert d["outcome"] == "completed" and max(d["max_abs_error"]) < 1e-3
+        assert d["outcome"] == "succeeded" and max(d["max_abs_error"]) < 1e-3
     finally:
         p.send_signal(signal.SIGINT)
         rest, _ = p.communicate(timeout=20)

@@ -189,6 +189,7 @@ class CtPidControllerNode(Node):
         self.holder = None  # never heard from the sim
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="goal-checks")
         self._checked: queue.SimpleQueue = queue.SimpleQueue()
+        self._early: list = []  # (wall time, Goal) checked before the first state
         self._goals = {}  # goal id -> [goal handle or None, Future or None, cancel requested]
         self._state_idx = None
         self._state_names = None
@@ -301,15 +302,23 @@ class CtPidControllerNode(Node):
             try:
                 item = self._checked.get_nowait()
             except queue.Empty:
-                return
+                break
             if isinstance(item, Goal):
-                if self._goals.get(item.goal_id, [None, None, False])[2]:
-                    self._handle([Finished(item.goal_id, item.kind, codes.CANCELED, "canceled before it started",
-                                           self.supervisor.last_t_ns or 0, item.trajectory.duration)])
-                else:
-                    self._handle(self.supervisor.offer(item))
+                self._early.append((time.monotonic(), item))
             else:
                 self._handle(self.supervisor.refuse(*item))
+        # A goal checked before the controller's first state (it has just started) waits for
+        # that state, up to state_timeout of wall time, instead of being refused at once.
+        while self._early:
+            since, item = self._early[0]
+            if self.supervisor.last_t_ns is None and time.monotonic() - since <= self.params.state_timeout:
+                return
+            self._early.pop(0)
+            if self._goals.get(item.goal_id, [None, None, False])[2]:
+                self._handle([Finished(item.goal_id, item.kind, codes.CANCELED, "canceled before it started",
+                                       self.supervisor.last_t_ns or 0, item.trajectory.duration)])
+            else:
+                self._handle(self.supervisor.offer(item))  # with no state yet: refused, with the reason
 
     def on_trajectory(self, msg: JointTrajectory) -> None:
         gid = uuid.uuid4().hex

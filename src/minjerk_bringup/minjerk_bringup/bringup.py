@@ -243,6 +243,36 @@ def why(child: Child) -> str:
     return f"{child.name} {reason}; last lines of {child.log_path}:\n{child.tail()}"
 
 
+def wait_until_controlled(b: "Bringup", stop: dict, timeout: float = 30.0) -> bool:
+    """Wait until the controller holds the arm (/puma_sim/commander names it): only then do
+    goals find a controller with a current state; DDS discovery between the nodes can take
+    seconds on a loaded machine. False on timeout, a dying node or a signal."""
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+    from std_msgs.msg import String
+
+    from minjerk_common import names
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node("_minjerk_bringup_ready", context=ctx, start_parameter_services=False)
+        holder = {"id": ""}
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(String, names.SIM_COMMANDER, lambda m: holder.update(id=m.data), qos)
+        ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and not stop["flag"] and b.dead() is None:
+            ex.spin_once(timeout_sec=0.05)
+            if holder["id"].startswith(f"/{names.CONTROLLER_NODE}#"):
+                return True
+        return False
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
 def run(args) -> int:
     if args.single_process:
         from .single import run_single_process
@@ -260,7 +290,9 @@ def run(args) -> int:
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
     b.start()
-    print("running; Ctrl-C stops all")
+    ready = wait_until_controlled(b, stop)
+    print("running; Ctrl-C stops all" if ready else
+          "running, but the controller has not claimed the arm yet (see its log); Ctrl-C stops all", flush=True)
     try:
         while not stop["flag"]:
             d = b.dead()

@@ -326,8 +326,9 @@ class PlanService:
             resp.message = f"{p.message}; {text}" if p.message else text
         return resp
 
-    async def _joint_state(self, wait: float = 1.0) -> np.ndarray:
-        """The latest /joint_states (a first request waits up to ``wait`` s for one)."""
+    async def _joint_state(self, wait: float = 5.0) -> np.ndarray:
+        """The latest /joint_states (a first request waits up to ``wait`` s for one: the
+        subscription is made on demand, and DDS matching it can take seconds on a loaded machine)."""
         state = self.owner.state
         t_end = time.monotonic() + wait
         while (q := state.take()) is None:
