@@ -31,6 +31,11 @@ from .trajectory import ConstantVelocityLaw, PathTrajectory, TriangularLaw, path
 CARTESIAN_TRIANGULAR = "cartesian_triangular"
 CARTESIAN_CONSTANT_VELOCITY = "cartesian_constant_velocity"
 CARTESIAN_KINDS = (CARTESIAN_TRIANGULAR, CARTESIAN_CONSTANT_VELOCITY)
+# The Section 5 kinds on the same line (solved in section5.py; named here so that
+# planning need not import CasADi until one is asked for).
+CARTESIAN_MINMAX_JERK = "cartesian_minmax_jerk"
+CARTESIAN_MIN_ENERGY = "cartesian_min_energy"
+SECTION5_KINDS = (CARTESIAN_MINMAX_JERK, CARTESIAN_MIN_ENERGY)
 LAWS = {CARTESIAN_TRIANGULAR: TriangularLaw, CARTESIAN_CONSTANT_VELOCITY: ConstantVelocityLaw}
 
 

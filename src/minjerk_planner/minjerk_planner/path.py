@@ -109,6 +109,7 @@ class CartesianPath:
         self.dof = 6
         self.is_point = self.path_length < POINT_TOL and self.rotation_angle < POINT_TOL
         self.path_interval = np.array([0.0, 1.0])
+        self._last = None  # (s, order, derivatives) of the last __call__
         self._solve_grid()
 
     # ------------------------------------------------------------------ geometry
@@ -184,8 +185,25 @@ class CartesianPath:
 
     def __call__(self, s, order=0):
         scalar = np.ndim(s) == 0
-        g = self.derivatives(np.atleast_1d(s), order)[order]
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        # Callers (section5, dynamic_timing) ask order 0..3 at the same s one after another:
+        # the last evaluation is kept, so the IK of the stencil is solved once for all four.
+        last = self._last
+        if last is not None and last[0].shape == s.shape and last[1] >= order and np.array_equal(last[0], s):
+            g = last[2][order]
+        else:
+            d = self.derivatives(s, 3 if order > 0 else 0)
+            self._last = (s.copy(), d.shape[0] - 1, d)
+            g = d[order]
         return g[0] if scalar else g
+
+    def line_error(self, q) -> np.ndarray:
+        """Distance (m) of the tool point FK(q) (m, 6) from the segment."""
+        p = kin.fkine(np.atleast_2d(q), self.table)[:, :3, 3]
+        a, b = self.p0, self.p1
+        L2 = float(np.dot(b - a, b - a))
+        u = np.clip((p - a) @ (b - a) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(p))
+        return np.linalg.norm(p - (a + u[:, None] * (b - a)), axis=1)
 
     def _evaluate(self, s, order):
         # The 2 pi branch: the one nearest the grid's continuous angles (neighbours are < MAX_STEP apart).

@@ -37,8 +37,9 @@ never returned.
 
 Path protocol (the planner's path object implements it): ``path(s, order)`` ->
 ndarray (N, n_joints) for s an ndarray (N,) in [0, 1] and order 0..3 (g and its
-derivatives with respect to s). :class:`JointLinePath` and
-:class:`CartesianLinePath` are small implementations for tests and benchmarks.
+derivatives with respect to s). ``path.CartesianPath`` (the Section 6 line, the
+planner's path object) implements it; :class:`JointLinePath` (a straight line in
+joint space, whose answers are known in closed form) is for tests.
 """
 from __future__ import annotations
 
@@ -47,16 +48,12 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy.interpolate import make_interp_spline
-from scipy.spatial.transform import Rotation
 
-from . import dynamic_timing, kinematics as kin
+from . import dynamic_timing
+from .cartesian import CARTESIAN_MIN_ENERGY, CARTESIAN_MINMAX_JERK, SECTION5_KINDS  # noqa: F401
 from .dynamics import TorqueModel, inverse_dynamics, path_coefficients
+from .path import CartesianPath
 from .timing import DurationTooShort
-
-CARTESIAN_MINMAX_JERK = "cartesian_minmax_jerk"
-CARTESIAN_MIN_ENERGY = "cartesian_min_energy"
-SECTION5_KINDS = (CARTESIAN_MINMAX_JERK, CARTESIAN_MIN_ENERGY)
 
 N_INTERVALS = 64
 N_PATH = 101
@@ -98,47 +95,9 @@ class JointLinePath:
         return np.zeros((s.shape[0], self.S.size))
 
 
-class CartesianLinePath:
-    """The Section 6 line: tool point on the segment, orientation by slerp, closed-form
-    IK in one configuration. ``order 0`` is the exact IK; the derivatives are those of
-    a quintic interpolating spline through the IK on ``n_points`` sigma points
-    (a stand-in for the planner's path object)."""
-
-    def __init__(self, T_start, T_goal, q_start, table, configuration=None, n_points=2001):
-        self.table = table
-        self.T0 = kin.check_pose(T_start, "T_start")
-        self.T1 = kin.check_pose(T_goal, "T_goal")
-        self.q_start = np.asarray(q_start, float).reshape(6)
-        self.conf = (kin.configuration_of(self.q_start, table) if configuration is None
-                     else kin.parse_configuration(configuration))
-        self._R0 = Rotation.from_matrix(self.T0[:3, :3])
-        self._w = (self._R0.inv() * Rotation.from_matrix(self.T1[:3, :3])).as_rotvec()
-        s = np.linspace(0.0, 1.0, n_points)
-        q = kin.ikine_path(self.pose(s), table, self.conf, self.q_start)
-        self._spline = make_interp_spline(s, q, k=5)
-        self._d = [self._spline.derivative(k) for k in (1, 2, 3)]
-
-    def pose(self, s):
-        s = np.asarray(s, float).reshape(-1)
-        T = np.zeros((s.size, 4, 4))
-        T[:, :3, :3] = (self._R0 * Rotation.from_rotvec(s[:, None] * self._w)).as_matrix()
-        T[:, :3, 3] = self.T0[:3, 3] + s[:, None] * (self.T1[:3, 3] - self.T0[:3, 3])
-        T[:, 3, 3] = 1.0
-        return T
-
-    def __call__(self, s, order):
-        s = np.clip(np.asarray(s, float).reshape(-1), 0.0, 1.0)
-        if order == 0:
-            return kin.ikine_path(self.pose(s), self.table, self.conf, self._spline(s[0]),
-                                  check_singular=False)
-        return self._d[order - 1](s)
-
-    def line_error(self, q):
-        """Distance (m) of FK(q) (m, 6) from the segment."""
-        p = np.array([kin.fkine(qk, self.table)[:3, 3] for qk in np.atleast_2d(q)])
-        a, b = self.T0[:3, 3], self.T1[:3, 3]
-        u = (p - a) @ (b - a) / np.dot(b - a, b - a)
-        return np.linalg.norm(p - (a + np.clip(u, 0, 1)[:, None] * (b - a)), axis=1)
+# The Section 6 line (tool point on the segment, orientation by slerp, closed-form IK in
+# one configuration) is the planner's own geometric path; the name is kept for callers.
+CartesianLinePath = CartesianPath
 
 
 # ---------------------------------------------------------------- trajectory

@@ -22,7 +22,10 @@ sampled values the plan carries), ``smooth(t)`` (the continuous part, values
 right of a jump at a jump), ``time_of(sigma)``, ``kinks`` (times where
 ``sigma'''`` jumps, as fractions of T) and ``acceleration_bounded`` (False if
 its acceleration is an impulse, so only velocity limits can bind). Another
-law with these members can drive the same path (Section 5).
+law with these members can drive the same path: :class:`KnotLaw` is the
+Section 5 solver's sigma(t). :class:`PiecewiseTrajectory` puts the per-joint
+piecewise polynomials of ``boundary`` / ``vias`` (moving starts, via points)
+behind the same interface.
 """
 from __future__ import annotations
 
@@ -123,6 +126,50 @@ class ConstantVelocityLaw:
         return self.T * np.clip(np.asarray(sigma, dtype=float), 0.0, 1.0)
 
 
+class KnotLaw:
+    """A time law given by a solver on knots: ``source.path_parameter(t)`` (sigma and its
+    derivatives, a piecewise cubic with constant jerk between ``source.knots``, e.g. a
+    ``section5.Section5Trajectory``), time-scaled to ``T`` (default the source's duration).
+
+    The knots are its kinks (the jerk of sigma jumps there); ``time_of`` inverts the
+    monotone sigma by interpolation on ``TIME_OF_POINTS`` points per interval (it only
+    places the peak search, whose values are then evaluated exactly).
+    """
+
+    acceleration_bounded = True
+    TIME_OF_POINTS = 16
+
+    def __init__(self, source, T=None):
+        self.source = source
+        self.T = _check_T(source.duration if T is None else T)
+        self._r = source.duration / self.T  # source time per time of this law
+        knots = np.asarray(source.knots, dtype=float)
+        self.kinks = tuple(knots[1:-1] / source.duration)
+        self._grid = None
+
+    def at_duration(self, T):
+        return KnotLaw(self.source, T)
+
+    def __call__(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        r = self._r
+        s, v, a, u = self.source.path_parameter(np.clip(t, 0.0, self.T) * r)
+        # Exact ends (the cubic's rounding), then derivatives in this law's time.
+        sigma = np.where(t >= self.T, 1.0, np.where(t <= 0, 0.0, np.clip(s, 0.0, 1.0)))
+        return sigma, v * r, a * r**2, u * r**3
+
+    smooth = __call__
+
+    def time_of(self, sigma):
+        if self._grid is None:
+            m = self.TIME_OF_POINTS * (len(self.kinks) + 1)
+            tt = np.union1d(np.linspace(0.0, self.T, m + 1), np.asarray(self.kinks) * self.T)
+            ss = np.maximum.accumulate(self(tt)[0])
+            self._grid = (ss, tt)
+        ss, tt = self._grid
+        return np.interp(np.clip(np.asarray(sigma, dtype=float), 0.0, 1.0), ss, tt)
+
+
 def _backward_difference(x, t):
     # Rest before the first sample, then (x_k - x_{k-1}) / (t_k - t_{k-1}).
     out = np.zeros_like(x)
@@ -194,6 +241,34 @@ class RestTrajectory:
         return np.zeros(self.n)
 
 
+class PiecewiseTrajectory:
+    """A per-joint piecewise polynomial (``boundary.Trajectory``: moving boundary states,
+    via-point splines) behind the same interface; ``knots`` are its switch and via times."""
+
+    def __init__(self, kind, poly):
+        self.kind, self.poly, self.T = kind, poly, float(poly.duration)
+        self.knots = np.asarray(poly.knots, dtype=float)
+        self.q_start = poly.derivatives([0.0], 0)[0, 0].copy()
+        self.n = poly.n
+
+    def at_time(self, t) -> Samples:
+        t = _times(t)
+        out = [np.empty((t.size, self.n)) for _ in range(4)]
+        for a in range(0, t.size, CHUNK):
+            d = self.poly.derivatives(t[a:a + CHUNK], 3)
+            for o, v in zip(out, d):
+                o[a:a + CHUNK] = v
+        return Samples(*out)
+
+    def peaks(self) -> Peaks:
+        """Exact peaks (roots of the pieces' derivatives) and the exact jerk integral."""
+        pk = self.poly.peaks()
+        return Peaks(pk.velocity, pk.acceleration, pk.jerk, self.poly.jerk_energy())
+
+    def jerk_energy(self) -> np.ndarray:
+        return self.poly.jerk_energy()
+
+
 class PathTrajectory:
     """A geometric path ``path(s, order)`` driven by a time law ``law``.
 
@@ -226,7 +301,8 @@ class PathTrajectory:
         """Peak |q'|, |q''|, |q'''| per joint over [0, T] (the law's continuous part: no impulses),
         and the jerk integral (NaN with ``jerk_energy=False``, which skips its evaluation)."""
         if self._unit is None:
-            self._unit = path_unit_peaks(self.path, type(self.law)(1.0))
+            unit = self.law.at_duration(1.0) if hasattr(self.law, "at_duration") else type(self.law)(1.0)
+            self._unit = path_unit_peaks(self.path, unit)
         u, T = self._unit, self.T
         energy = self.jerk_energy() if jerk_energy else np.full(self.n, np.nan)
         return Peaks(u.velocity / T, u.acceleration / T**2, u.jerk / T**3, energy)

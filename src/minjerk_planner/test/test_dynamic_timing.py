@@ -13,7 +13,8 @@ import pytest
 
 from minjerk_planner import cartesian, dynamic_timing as dt, kinematics as kin, profiles, timing
 from minjerk_planner.dynamics import build_torque_model, default_urdf_path
-from minjerk_planner.section5 import CartesianLinePath, JointLinePath
+from minjerk_planner.path import CartesianPath
+from minjerk_planner.section5 import JointLinePath
 from puma_description import load_table
 
 TABLE = load_table()
@@ -120,7 +121,7 @@ def test_dynamic_timing_is_the_largest_of_its_limits(section6):
 
 def test_triangular_on_the_section6_line_matches_cartesian_t_min(section6):
     T0, T1, q0, _ = section6
-    path = CartesianLinePath(T0, T1, q0, TABLE, CONF)
+    path = CartesianPath(T0, T1, q0, TABLE, CONF)
     b = dt.path_t_min(path, TABLE, None, limits=(dt.VELOCITY, dt.ACCELERATION))
     ref, per_joint = cartesian.cartesian_t_min("cartesian_triangular", T0, T1, q0, TABLE, CONF)
     assert b.t_min == pytest.approx(ref, rel=1e-6)
@@ -186,7 +187,7 @@ def test_path_form_reproduces_inverse_dynamics(section6):
     from minjerk_planner.dynamics import inverse_dynamics, path_coefficients
 
     T0, T1, q0, _ = section6
-    path = CartesianLinePath(T0, T1, q0, TABLE, CONF)
+    path = CartesianPath(T0, T1, q0, TABLE, CONF)
     rng = np.random.default_rng(4)
     s = rng.uniform(0, 1, 25)
     sd, sdd = rng.uniform(0, 2, (25, 1)), rng.uniform(-5, 5, (25, 1))

@@ -13,6 +13,7 @@ import toppra.constraint
 from minjerk_planner import dynamic_timing as dt, kinematics as kin, profiles
 from minjerk_planner import section5 as s5
 from minjerk_planner.dynamics import build_torque_model
+from minjerk_planner.path import CartesianPath
 from minjerk_planner.timing import DurationTooShort
 from puma_description import load_table
 
@@ -37,7 +38,7 @@ def line():
     T0 = kin.pose_from_pnoa((0.0, 0.4, 0.2), N, O, A)
     T1 = kin.pose_from_pnoa((0.4, 0.4, -0.2), N, O, A)
     q0, _ = kin.ikine(T0, TABLE, CONF)
-    return s5.CartesianLinePath(T0, T1, q0, TABLE, CONF)
+    return CartesianPath(T0, T1, q0, TABLE, CONF)
 
 
 @pytest.fixture(scope="module")
