@@ -481,10 +481,7 @@ def _plan_cartesian(kind, q0, T0, Tf, duration, dt, table, config, timing_=KINEM
     t = sample_times(T, dt)
     if T == 0.0:
         return _at_rest(kind, q0, t, tmin_j, table, start_config, timing_)
-    knots = T * np.asarray(cartesian.LAWS[kind].kinks, dtype=float)
-    if knots.size:  # the triangular law's switches as samples (as minmax_jerk's)
-        t = with_breakpoints(t, knots, dt)
-        check_sample_count(T, dt, t.size - sample_count(T, dt))
+    knots = T * np.asarray(cartesian.LAWS[kind].kinks, dtype=float)  # resampled on both sides
     t = on_ns_grid(t)
     traj = cartesian.cartesian_trajectory(kind, path, T)
     r = traj.at_time(t)
@@ -725,7 +722,7 @@ def _finish(p: MotionPlan, table, knots, effort, direction=None, rtol=LIMIT_RTOL
                                 f"t = {t[k]:.6g} s, outside its limits [{table.q_min[j]:.6g}, "
                                 f"{table.q_max[j]:.6g}]; refused rather than returned")
     if peaks_from_resampling:
-        p.peak_velocity, p.peak_acceleration, p.peak_jerk = (np.abs(x).max(axis=0) for x in vals)
+        p.peak_velocity, p.peak_acceleration, p.peak_jerk = _zoomed_peaks(p.trajectory, t, vals)
     if not p.binding_limit:
         rows = ratio
         if effort:
@@ -741,6 +738,18 @@ def _finish(p: MotionPlan, table, knots, effort, direction=None, rtol=LIMIT_RTOL
         p.binding_limit = (_describe(table, int(j), _LIMIT_NAMES[li], t[k])
                            + f" ({rows[li, k, j]:.6f} of its limit)")
     return p
+
+
+def _zoomed_peaks(traj, t, vals, points=101):
+    """Per-order, per-joint maxima of |vals| (the derivatives 1..3 on times t), each zoomed
+    into ``points`` exact evaluations between the neighbours of its sample (one batch)."""
+    k = np.stack([np.argmax(np.abs(x), axis=0) for x in vals])  # (orders, n)
+    lo, hi = t[np.maximum(k - 1, 0)], t[np.minimum(k + 1, t.size - 1)]
+    u = np.linspace(0.0, 1.0, points)
+    tz = np.sort((lo[..., None] + (hi - lo)[..., None] * u).ravel())
+    r = traj.at_time(tz)
+    zoom = (r.qd, r.qdd, r.qddd)
+    return [np.maximum(np.abs(x).max(axis=0), np.abs(z).max(axis=0)) for x, z in zip(vals, zoom)]
 
 
 def _duration(duration: float, tmin: float, timing_=KINEMATIC) -> float:
