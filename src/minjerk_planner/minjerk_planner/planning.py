@@ -651,6 +651,61 @@ def _plan_beyond(kind, q0, qd0, qdd0, via_q, qf, duration, dt, table, configurat
     return _finish(p, table, knots, effort=False, check_position=True, scale_binding=False)
 
 
+def plan_waypoints(waypoints, table, kind: str = profiles.MIN_ENERGY, duration: float = 0.0,
+                   sample_period: float = 0.01) -> MotionPlan:
+    """Time a geometric waypoint path (m, n) from rest to rest (parameterize.time_parameterize:
+    the minimum-jerk spline through every waypoint, the shortest total within the v/a/j limits,
+    or ``duration``), sampled with the waypoint times as knots and checked like :func:`plan`.
+    ``via_times`` are the times of all m waypoints. At most ``MAX_VIAS`` waypoints."""
+    from .parameterize import time_parameterize
+
+    if kind not in JOINT_KINDS:
+        raise PlanningError(f"unknown kind {kind!r} for a waypoint path; known: {', '.join(JOINT_KINDS)}")
+    dt = float(sample_period)
+    if not np.isfinite(dt) or dt <= 0:
+        raise PlanningError(f"sample period must be a positive number of seconds, got {sample_period}")
+    d = float(duration)
+    if not np.isfinite(d) or d < 0:
+        raise PlanningError(f"duration must be a finite number >= 0 s (0 = the shortest), got {duration}")
+    P = _rows("waypoints", waypoints, table.n, "waypoint")
+    if P.shape[0] < 2:
+        raise PlanningError(f"a waypoint path needs at least 2 waypoints, got {P.shape[0]}")
+    for k, q in enumerate(P):
+        _check_limits(f"waypoint {k + 1}", q, table)
+    if d > 0:
+        check_sample_count(d, dt)
+    try:
+        shortest = time_parameterize(P, _limits(table), kind)
+        tp = shortest
+        if d > 0:
+            if d < shortest.duration * (1 - 1e-9):
+                raise PlanningError(
+                    f"duration {d:.6g} s is below T_min = {shortest.duration:.6g} s, the shortest total through "
+                    "these waypoints that keeps every joint within its velocity, acceleration and jerk limits")
+            tp = time_parameterize(P, _limits(table), kind, duration=d)
+    except boundary.Infeasible as e:
+        raise PlanningError(str(e)) from None
+    except ValueError as e:
+        if isinstance(e, PlanningError):
+            raise
+        raise PlanningError(str(e)) from None
+    traj = PiecewiseTrajectory(kind, tp.trajectory)
+    T = traj.T
+    check_sample_count(T, dt)
+    knots = np.union1d(traj.knots, tp.waypoint_times)
+    knots = knots[(knots > 0) & (knots < T)]
+    t = with_breakpoints(sample_times(T, dt), knots, dt)
+    check_sample_count(T, dt, t.size - sample_count(T, dt))
+    t = on_ns_grid(t)
+    r = traj.at_time(t)
+    pk = tp.peaks
+    p = MotionPlan(kind, table.joint_names, t, r.q, r.qd, r.qdd, r.qddd, T, float(shortest.duration), np.empty(0),
+                   pk.velocity, pk.acceleration, pk.jerk, kinematics.configuration_of(P[0], table),
+                   f"timed {P.shape[0]} waypoints with {kind}: T = {T:.4f} s (shortest {shortest.duration:.4f} s), "
+                   f"{t.size} samples", traj, via_times=np.asarray(tp.waypoint_times, float))
+    return _finish(p, table, knots, effort=False, check_position=True, scale_binding=False)
+
+
 def _per_joint_t_min(kind, x0, x1, lim):
     """Each joint's own T_min from its boundary states (the synchronised one is their max or more)."""
     col = lambda x: np.asarray(x, float).reshape(-1, 1)  # noqa: E731  one single-joint motion per joint

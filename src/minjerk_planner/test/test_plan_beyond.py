@@ -247,3 +247,39 @@ def test_a_violating_trajectory_is_refused_not_returned():
                      traj)
     with pytest.raises(PlanningError, match="refused rather than returned"):
         planning._finish(bad, TABLE, np.empty(0), effort=False)
+
+
+# ------------------------------------------------------------------ waypoint paths
+
+
+def waypoint_path(m=20, seed=1):
+    rng = np.random.default_rng(seed)
+    return np.cumsum(rng.uniform(-0.1, 0.1, (m, 6)), axis=0)
+
+
+def test_a_20_waypoint_path_is_timed_through_every_waypoint():
+    P = waypoint_path()
+    p = planning.plan_waypoints(P, TABLE, "min_energy", sample_period=DT)
+    assert p.via_times.shape == (20,) and p.via_times[0] == 0.0 and p.via_times[-1] == pytest.approx(p.duration)
+    np.testing.assert_allclose(p.trajectory.at_time(p.via_times).q, P, atol=1e-12)
+    k = np.searchsorted(p.time, p.via_times - 1e-9)
+    np.testing.assert_allclose(p.time[k], p.via_times, atol=1e-9)
+    assert_within(p, TABLE, 1e-9)
+    assert "1.000000 of its limit" in p.binding_limit  # the shortest total: one limit active
+    longer = planning.plan_waypoints(P, TABLE, "min_energy", duration=1.5 * p.duration, sample_period=DT)
+    assert longer.duration == pytest.approx(1.5 * p.duration)
+
+
+@pytest.mark.parametrize("args,needle", [
+    ((waypoint_path(1),), "at least 2"),
+    ((np.zeros((planning.MAX_VIAS + 1, 6)),), "cap"),
+    ((np.zeros((3, 5)),), "6 values per waypoint"),
+    ((waypoint_path(), TABLE, "min_energy", 0.1), "below T_min"),
+    ((waypoint_path(), TABLE, "cartesian_triangular"), "unknown kind"),
+    ((np.array([[0.0] * 6, [0.0, 5.0, 0, 0, 0, 0]]),), "outside its limits"),
+])
+def test_bad_waypoint_paths_refused(args, needle):
+    if len(args) == 1:
+        args = (args[0], TABLE)
+    with pytest.raises(PlanningError, match=needle):
+        planning.plan_waypoints(*args)
