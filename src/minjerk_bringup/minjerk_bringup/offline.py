@@ -10,9 +10,6 @@ import sys
 
 import numpy as np
 
-from minjerk_planner.planning import MotionRequest, PlanningError, plan
-from puma_description import load_table
-
 DEFAULT_DT = 0.01
 # Options whose value may start with a minus sign (joined as --opt=value before parsing).
 VECTOR_OPTIONS = ("--start-velocities", "--start-accelerations", "--via", "--cost-weights")
@@ -44,6 +41,10 @@ def join_vector_args(argv):
 
 
 def run(args) -> int:
+    # Imported here: the parser (add_arguments) is built for every subcommand.
+    from minjerk_planner.planning import MotionRequest, PlanningError, plan
+    from puma_description import load_table
+
     table = load_table()
     try:
         from .common import goal_pose

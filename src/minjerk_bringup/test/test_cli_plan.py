@@ -63,3 +63,78 @@ def test_bad_input_exits_non_zero_with_message(args, needle):
     assert r.returncode != 0
     assert needle.lower() in r.stderr.lower(), r.stderr
     assert r.stdout == ""
+
+
+# ------------------------------------------------------------------ beyond the paper's four kinds
+PAPER_START = ["--start-joints", "1.955,1.557,-3.647,0.685,0.635,-0.581"]
+JOINT_MOVE = ["--start-joints", "0,0,0,0,0,0", "--goal-joints", "0.5,0.3,-0.2,0.1,0.2,0.3"]
+NEW_KEYS = {"jerk_limits", "effort_limits", "via_times", "binding_limit", "timing"}
+
+
+def plan_json(*args):
+    r = run(*args, "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert (KEYS | NEW_KEYS) <= d.keys()
+    return d
+
+
+def assert_within_limits(d, rtol=1e-9):
+    for key, lim in (("velocities", "velocity_limits"), ("accelerations", "acceleration_limits"),
+                     ("jerks", "jerk_limits")):
+        assert np.all(np.abs(np.array(d[key])) <= np.array(d[lim]) * (1 + rtol)), key
+
+
+@pytest.mark.parametrize("kind", ["minmax_jerk", "min_energy"])
+def test_timing_dynamic_reports_efforts(kind):
+    k = plan_json("--kind", kind, *JOINT_MOVE, "--timing", "kinematic")
+    assert "peak_effort" not in k and k["timing"] == "kinematic" and k["binding_limit"].startswith("joint_")
+    d = plan_json("--kind", kind, *JOINT_MOVE, "--timing", "dynamic")
+    assert d["timing"] == "dynamic" and d["duration"] >= k["duration"] * (1 - 1e-12)
+    assert len(d["peak_effort"]) == 6
+    assert np.all(np.array(d["peak_effort"]) <= np.array(d["effort_limits"]) * (1 + 1e-6))
+    assert len(d["jerk_limits"]) == 6 and d["via_times"] == []
+    assert_within_limits(d)
+
+
+@pytest.mark.parametrize("kind", ["cartesian_minmax_jerk", "cartesian_min_energy"])
+def test_section5_kinds(kind):
+    d = plan_json("--kind", kind, *PAPER_START, *PAPER_GOAL)
+    assert d["kind"] == kind and d["duration"] == pytest.approx(d["t_min"])
+    tri = plan_json("--kind", "cartesian_triangular", *PAPER_START, *PAPER_GOAL, "--timing", "dynamic")
+    assert d["t_min"] <= tri["t_min"]
+    assert np.all(np.array(d["peak_effort"]) <= np.array(d["effort_limits"]) * (1 + 1e-6))
+    assert_within_limits(d, rtol=1e-6)
+    assert d["binding_limit"]
+
+
+def test_moving_start_and_vias():
+    v0 = [0.5, 0.0, 0.0, 0.0, 0.0, -0.3]
+    d = plan_json("--kind", "min_energy", *JOINT_MOVE, "--start-velocities", ",".join(map(str, v0)))
+    np.testing.assert_allclose(d["velocities"][0], v0, atol=1e-12)
+    np.testing.assert_allclose(d["velocities"][-1], 0.0, atol=1e-9)
+    assert_within_limits(d)
+    vias = [[-0.2, 0.5, 0.0, 0.0, 0.0, 0.0], [0.4, 0.1, -0.1, 0.0, 0.1, 0.2]]
+    for kind in ("min_energy", "minmax_jerk"):
+        d = plan_json("--kind", kind, *JOINT_MOVE, "--via", ",".join(map(str, vias[0])),
+                      "--via", ",".join(map(str, vias[1])))
+        t = np.array(d["time"])
+        assert len(d["via_times"]) == 2 and d["via_times"][0] < d["via_times"][1]
+        k = np.searchsorted(t, np.array(d["via_times"]) - 1e-9)
+        np.testing.assert_allclose(t[k], d["via_times"], atol=1e-9)
+        np.testing.assert_allclose(np.array(d["positions"])[k], vias, atol=1e-7)
+        assert_within_limits(d)
+
+
+@pytest.mark.parametrize("args,needle", [
+    ((*JOINT_MOVE, "--timing", "warp"), "unknown timing"),
+    ((*JOINT_MOVE, "--start-velocities", "9,0,0,0,0,0"), "beyond its limit"),
+    ((*JOINT_MOVE, "--via", "0.1,0.2"), "6 values"),
+    ((*PAPER_START, *PAPER_GOAL, "--kind", "cartesian_minmax_jerk", "--duration", "0.5"), "below T_min"),
+    ((*PAPER_START, *PAPER_GOAL, "--kind", "cartesian_constant_velocity", "--timing", "dynamic"), "impulsive"),
+])
+def test_bad_new_options_refused_with_reasons(args, needle):
+    r = run(*args)
+    assert r.returncode == 2
+    assert needle.lower() in r.stderr.lower(), r.stderr
+    assert r.stdout == ""
