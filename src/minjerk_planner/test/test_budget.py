@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from minjerk_planner import kinematics as kin
-from minjerk_planner.planning import (KINDS, MAX_SAMPLES, SAMPLE_EPS, MotionRequest, PlanningError, plan,
-                                      sample_count, sample_times)
+from minjerk_planner.planning import (KINDS, MAX_SAMPLES, SAMPLE_EPS, SECTION5_INTERVALS, SECTION5_KINDS,
+                                      MotionRequest, PlanningError, plan, sample_count, sample_times)
 from puma_description import load_table
 
 N, O, A = (0, 0, -1), (-1, 0, 0), (0, 1, 0)
@@ -111,7 +111,13 @@ def test_sample_count_rule(T, dt):
 def test_same_duration_same_count(table, q0, kind):
     counts = {plan(request(q0, kind, duration=T, dt=0.001), table).time.size
               for T in (1.8, 1.8 * (1 + 1e-12), 1.8 + 1e-13, 1.8 - 1e-13)}
-    assert counts == {1801}  # minmax_jerk: T/4 and 3T/4 fall on samples (moved onto them)
+    if kind in SECTION5_KINDS:
+        # The solver's knots T k / N are samples too: those off the 1 ms grid are inserted.
+        k = np.arange(1, SECTION5_INTERVALS)
+        off = np.abs(1.8 * k / SECTION5_INTERVALS * 1000 - np.round(1.8 * k / SECTION5_INTERVALS * 1000)) > 1e-6
+        assert counts == {1801 + int(off.sum())}
+    else:
+        assert counts == {1801}  # minmax_jerk: T/4 and 3T/4 fall on samples (moved onto them)
 
 
 def test_switch_times_are_knots_without_near_duplicates(table, q0):
@@ -133,6 +139,8 @@ def test_huge_sample_period_keeps_both_ends(table, q0, kind):
     np.testing.assert_allclose(kin.fkine(p.q[-1], table)[:3, 3], P1, atol=1e-9)
     if kind == "minmax_jerk":
         assert p.time.tolist() == [0.0, 0.45, 1.35, 1.8]
+    elif kind in SECTION5_KINDS:  # the ends and the solver's knots
+        assert p.time.size == SECTION5_INTERVALS + 1
     else:
         assert p.time.size == 2
 
