@@ -225,14 +225,16 @@ def with_breakpoints(t: np.ndarray, breaks, dt: float) -> np.ndarray:
     (no near-duplicate knots); otherwise the switch is inserted.
     """
     t = t.copy()
-    missing = []
-    for b in breaks:
-        k = int(np.argmin(np.abs(t - b)))
-        if 0 < k < t.size - 1 and abs(t[k] - b) <= SAMPLE_EPS * dt:
-            t[k] = b
-        elif t[k] != b:
-            missing.append(b)
-    return np.sort(np.concatenate([t, missing])) if missing else t
+    b = np.asarray(breaks, dtype=float).reshape(-1)
+    if b.size == 0:
+        return t
+    # The nearest sample of each break (t is sorted), all breaks at once.
+    j = np.clip(np.searchsorted(t, b), 1, t.size - 1)
+    k = np.where(np.abs(t[j - 1] - b) <= np.abs(t[j] - b), j - 1, j)
+    move = (k > 0) & (k < t.size - 1) & (np.abs(t[k] - b) <= SAMPLE_EPS * dt)
+    t[k[move]] = b[move]
+    missing = b[~move & (t[k] != b)]
+    return np.sort(np.concatenate([t, missing])) if missing.size else t
 
 
 def _validate_common(req: MotionRequest, table):
