@@ -10,4 +10,5 @@ minjerk_planner:
     # limits_file: /path.yaml # read-only; not set = the installed config/puma560.yaml
     default_kind: minmax_jerk # changeable at run time
     sample_period: 0.01       # s, > 0; changeable at run time; requests may ask for another (0 = this)
+    max_waypoints: 50         # most waypoints per time_parameterize request (2..100); bounds its cost
     execute_timeout: 10.0     # s; how long `execute` waits for the controller to accept or refuse a goal

@@ -8,7 +8,14 @@ once the controller accepted it (its first feedback: success + goal_id) or refus
 (a result before any feedback: success = false + the controller's error_string), or
 after ``execute_timeout`` (success = false, the reason). ``omit_trajectory`` leaves the
 trajectory out of the response. Bad requests get ``success = false`` and a message;
-the node keeps serving.
+the node keeps serving. The request's start velocities/accelerations, vias, timing and
+cost weights go to planning.plan as they are; the response reports via_times, the jerk
+and effort limits, peak_effort (dynamic timing, Section 5 kinds) and binding_limit.
+
+Service ``/minjerk_planner/time_parameterize`` (TimeParameterize) times a geometric
+waypoint path (a JointTrajectory of positions only, mapped by joint name; at most
+``max_waypoints``, so the cost of one request is bounded) with planning.plan_waypoints,
+in the planning pool.
 
 Three nodes in one process, for reasons of the executor:
 
@@ -56,10 +63,11 @@ from minjerk_common.params import Param, ParameterError, ParameterSet
 from minjerk_common.spin import run
 from minjerk_common.stamps import seconds_to_ns, split_ns
 from minjerk_interfaces.action import ExecuteTrajectory
-from minjerk_interfaces.srv import PlanMotion
+from minjerk_interfaces.srv import PlanMotion, TimeParameterize
 from puma_description import load_table
 
-from .planning import JOINT_KINDS, KINDS, MotionRequest, PlanningError, goal_pose_of, plan
+from .planning import JOINT_KINDS, KINDS, MAX_VIAS, MotionRequest, PlanningError, goal_pose_of, plan, plan_waypoints
+from .profiles import MIN_ENERGY
 
 
 def _unique(values) -> str | None:
@@ -80,6 +88,8 @@ SCHEMA = (
     Param("sample_period", 0.01, "Sample period of returned trajectories when a request gives 0. The "
           "controller interpolates between samples with quintic Hermite splines.", unit="s",
           range=(0.0, float("inf")), exclusive_min=True),
+    Param("max_waypoints", 50, "Most waypoints a time_parameterize request may carry (its spline system and, "
+          "for minmax_jerk, its LP grow with them).", range=(2, MAX_VIAS)),
     Param("execute_timeout", 10.0, "How long plan_motion with execute waits for the controller to accept "
           "or refuse the goal (and for its action server to appear).", unit="s",
           range=(0.0, 600.0), exclusive_min=True),
@@ -211,6 +221,10 @@ class PlanService:
         self.service = self.node.create_service(PlanMotion, names.PLAN_MOTION, self._on_plan,
                                                 qos_profile=SERVICE_QOS, callback_group=self.group)
         self.service.send_response = self._send_response(self.service.send_response)
+        self.tp_service = self.node.create_service(TimeParameterize, names.TIME_PARAMETERIZE,
+                                                   self._on_time_parameterize, qos_profile=SERVICE_QOS,
+                                                   callback_group=self.group)
+        self.tp_service.send_response = self._send_response(self.tp_service.send_response)
         self.undelivered = 0  # responses the middleware gave up on, even after retries
         self.executor.add_node(self.node)
         self.node.create_timer(5.0, owner.state.drop_if_unused, callback_group=self.group)
@@ -320,10 +334,40 @@ class PlanService:
         resp.peak_acceleration = p.peak_acceleration.tolist()
         resp.peak_jerk = p.peak_jerk.tolist()
         resp.configuration = p.configuration
+        resp.via_times = p.via_times.tolist()
+        resp.jerk_limits = p.jerk_limits.tolist()
+        resp.effort_limits = p.effort_limits.tolist()
+        resp.peak_effort = [] if p.peak_effort is None else p.peak_effort.tolist()
+        resp.binding_limit = p.binding_limit
         if req.execute:
             ok, goal_id, text = await self._execute(traj, p.kind)
             resp.success, resp.goal_id = ok, goal_id
             resp.message = f"{p.message}; {text}" if p.message else text
+        return resp
+
+    async def _on_time_parameterize(self, req, resp):
+        owner = self.owner
+        try:
+            P = owner.waypoints(req.path)
+            dt = req.sample_period or owner.params.sample_period
+            p, traj = await self._in_pool(owner.parameterize_and_build, P, req.kind or MIN_ENERGY, req.duration,
+                                          dt, not req.omit_trajectory)
+        except PlanningError as e:
+            resp.success, resp.message = False, str(e)
+            self.log.warning(f"time_parameterize refused: {e}")
+            return resp
+        except Exception as e:  # noqa: BLE001 - a bug must not take the service down
+            resp.success, resp.message = False, f"internal error: {type(e).__name__}: {e}"
+            self.log.error(f"time_parameterize failed: {traceback.format_exc()}")
+            return resp
+        resp.success, resp.message = True, p.message
+        if not req.omit_trajectory:
+            resp.trajectory = traj
+        resp.duration = float(p.duration)
+        resp.waypoint_times = p.via_times.tolist()
+        resp.peak_velocity = p.peak_velocity.tolist()
+        resp.peak_acceleration = p.peak_acceleration.tolist()
+        resp.peak_jerk = p.peak_jerk.tolist()
         return resp
 
     async def _joint_state(self, wait: float = 1.0) -> np.ndarray:
@@ -382,9 +426,17 @@ class PlanService:
                                 f"({error_code_name(result.error_code)}): {result.error_string}")
 
 
+def _given(values):
+    """A request's optional array: None when empty."""
+    return np.asarray(values, dtype=float) if len(values) else None
+
+
 def _small(m: MotionRequest) -> bool:
+    """Rest-to-rest joint kinds with kinematic timing (closed form): cheap enough inline."""
     try:
-        return bool(m.kind in JOINT_KINDS and m.duration > 0 and m.sample_period > 0
+        beyond = (m.start_velocities is not None or m.start_accelerations is not None or m.via_joints is not None
+                  or m.via_poses is not None or (m.timing or "kinematic") != "kinematic")
+        return bool(m.kind in JOINT_KINDS and not beyond and m.duration > 0 and m.sample_period > 0
                     and m.duration / m.sample_period <= INLINE_SAMPLES)
     except TypeError:
         return False  # let the planner say what is wrong with it
@@ -421,7 +473,36 @@ class PlannerNode(Node):
             goal_pose=None if pose is None else tuple(np.asarray(v) for v in pose),
             duration=req.duration,
             configuration=req.configuration,
+            start_velocities=_given(req.start_velocities),
+            start_accelerations=_given(req.start_accelerations),
+            via_joints=_given(req.via_joints),
+            via_poses=_given(req.via_poses),
+            timing=req.timing,
+            cost_weights=_given(req.cost_weights),
         )
+
+    def waypoints(self, path) -> np.ndarray:
+        """The positions of a geometric path (JointTrajectory, positions only) in our joint order."""
+        m = len(path.points)
+        cap = self.params.max_waypoints
+        if m > cap:
+            raise PlanningError(f"{m} waypoints: the cap is {cap} per request (parameter max_waypoints)")
+        names_ = list(path.joint_names) or list(self.joint_names)
+        out = np.empty((m, len(self.joint_names)))
+        for k, pt in enumerate(path.points):
+            if len(pt.velocities) or len(pt.accelerations):
+                raise PlanningError(f"waypoint {k + 1} carries velocities or accelerations: time_parameterize "
+                                    "takes a geometric path, positions only (its timing is what it computes)")
+            try:
+                out[k] = vector_by_name(names_, pt.positions, self.joint_names, f"waypoint {k + 1} positions")
+            except JointMismatch as e:
+                raise PlanningError(str(e)) from None
+        return out
+
+    def parameterize_and_build(self, P, kind, duration, sample_period, want_msg: bool):
+        """Time the waypoints and build the message if it is wanted (runs in a planning thread)."""
+        p = plan_waypoints(P, self.table, kind, duration, sample_period)
+        return p, (to_joint_trajectory(p, self.joint_names) if want_msg else None)
 
     def plan_and_build(self, mreq: MotionRequest, want_msg: bool):
         """Plan, and build the message if it is wanted (runs in a planning thread)."""
