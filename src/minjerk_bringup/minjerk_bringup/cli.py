@@ -28,6 +28,9 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plan", help="plan offline, no ROS graph")
     add_goal_arguments(p)
+    from .offline import add_arguments as add_plan_arguments
+
+    add_plan_arguments(p)
     fmt = p.add_mutually_exclusive_group()
     fmt.add_argument("--json", action="store_true", help="one JSON object with every sample")
     fmt.add_argument("--csv", action="store_true", help="CSV: time and q, qd, qdd, qddd per joint")
@@ -75,7 +78,9 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    args = parser().parse_args(join_vector_args(sys.argv[1:] if argv is None else argv))
+    from .offline import join_vector_args as join_plan_vectors
+
+    args = parser().parse_args(join_plan_vectors(join_vector_args(sys.argv[1:] if argv is None else argv)))
     if args.command == "plan":
         from . import offline
 
