@@ -270,8 +270,9 @@ def check_against_legacy(kind, T0, T1, q0, table, t, full_t_min=False):
         if o in oracle:
             assert np.all(np.abs(got - oracle[o]) <= 1e-9 * oracle[o] + r[o - 1][0]), (got / oracle[o] - 1)
     expect = ours.velocity / table.v_max
-    if kind == CARTESIAN_TRIANGULAR:
+    if kind == CARTESIAN_TRIANGULAR:  # (3.15)'s two terms and the jerk term of the table's j_max
         expect = np.maximum(expect, np.sqrt(ours.acceleration / table.a_max))
+        expect = np.maximum(expect, np.cbrt(ours.jerk / table.j_max))
     np.testing.assert_array_equal(per_joint, expect)
     assert tmin == per_joint.max()
     if full_t_min:
