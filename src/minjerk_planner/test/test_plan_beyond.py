@@ -283,3 +283,14 @@ def test_bad_waypoint_paths_refused(args, needle):
         args = (args[0], TABLE)
     with pytest.raises(PlanningError, match=needle):
         planning.plan_waypoints(*args)
+
+
+def test_solver_failure_is_an_error_with_ipopts_status(monkeypatch):
+    from minjerk_planner import section5 as s5
+
+    # A real IPOPT run cut short (2 iterations): its status must reach the caller, no trajectory.
+    monkeypatch.setitem(s5.IPOPT_OPTIONS, "ipopt.max_iter", 2)
+    monkeypatch.setattr(planning, "_SECTION5_CACHE", type(planning._SECTION5_CACHE)())
+    with pytest.raises(PlanningError, match="solver failed.*Maximum_Iterations_Exceeded"):
+        plan(MotionRequest(start_joints=Q_PAPER, goal_pose=POSE, kind="cartesian_min_energy", sample_period=DT,
+                           duration=1.8), TABLE)
