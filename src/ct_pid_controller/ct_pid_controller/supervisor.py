@@ -13,7 +13,13 @@ Calls and what they return:
 * ``tick(t_ns, q, qd)`` -> :class:`Tick`: the command (None = send nothing), the tracking
   data and the events of this tick;
 * ``bad_state(t_ns, reason)`` -> :class:`Tick` repeating the last good command;
-* ``cancel(goal_id)``, ``state_timeout(reason)``, ``commander(holder)`` -> events.
+* ``cancel(goal_id)``, ``state_timeout(reason)``, ``commander(holder)`` -> events;
+* ``desired_state(t_ns)`` -> :class:`DesiredQuery`: the desired (q, q', q'') at a sim time
+  from the latest tick on, of what will run then as far as it is known now (the running
+  goal, its stop or the hold, or a waiting goal from its start stamp on). A planner
+  that replans mid-motion asks for it at a stamp a few ticks ahead, plans from it and
+  sends the new goal with that stamp: under ``replace`` the new goal takes over at
+  exactly that stamp, so q, q', q'' are continuous there.
 
 States: *holding* (before any goal, and after each one: the law with (q_hold, 0, 0));
 a goal *waits* until its start stamp (0 = the next tick) while the arm does what it did;
@@ -25,11 +31,16 @@ it *runs*; it ends
 * PATH_TOLERANCE_VIOLATED when |e| or |e'| leaves the path tolerance while it runs; the
   arm then stops smoothly (:mod:`.stopping`) and holds;
 * PREEMPTED when a newer goal starts (policy ``replace``; it must start within
-  start_tolerance of the desired state at its start); with policy ``reject`` a goal
-  offered while one waits or runs is refused at once;
+  start_tolerance of the desired state at its start, and it takes over at its start
+  stamp exactly). A goal stamped later than a waiting goal's stamp waits behind it
+  (it continues that goal from its own stamp on, as :meth:`Supervisor.desired_state`
+  answers); any other new goal replaces the waiting ones (they end PREEMPTED before they
+  start). With policy ``reject`` a goal offered while one waits or runs is refused at once. A goal whose velocities/accelerations were fitted from the desired
+  state at its stamp is refused when that state changed meanwhile (a newer goal, a
+  cancel): its fit no longer joins the motion smoothly;
 * CANCELED after a cancel: the arm stops smoothly from its current desired state
-  (continuous desired acceleration, within the v/a limits); the result comes when it is
-  at rest (a waiting goal ends at once);
+  (:mod:`.stopping`: the shortest stop within v/a/j, continuous desired acceleration);
+  the result comes when it is at rest (a waiting goal ends at once);
 * ABORTED_STATE_TIMEOUT (no states: nothing is commanded until states come back, then
   the arm holds where it is), ABORTED_STATE_JUMP (a stamp going back or a position
   jump, e.g. a sim reset: hold the new position), ABORTED_BAD_STATE (a non-finite or
@@ -43,7 +54,7 @@ answered) gets the same command again.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -151,6 +162,16 @@ class Finished:
         return outcome_of(self.code)
 
 
+class DesiredQuery(NamedTuple):
+    """Answer of :meth:`Supervisor.desired_state`: the time answered (ns), the desired
+    state, whether a goal (or a stop) is moving the arm then, and that goal's id."""
+
+    t_ns: int
+    desired: DesiredState
+    moving: bool
+    goal_id: str
+
+
 @dataclass
 class Tick:
     """One tick's answer. ``command`` None: send nothing for this state."""
@@ -188,12 +209,16 @@ class Supervisor:
                  log: Callable[[str, str], None] | None = None):
         if config.policy not in POLICIES:
             raise ValueError(f"policy must be one of {POLICIES}, got {config.policy!r}")
+        if config.j_max is None:
+            raise ValueError("SupervisorConfig.j_max is needed: the smooth stop is jerk-limited")
         self.controller = controller
         self.config = config
         self.n = controller.n
         self.log = log or (lambda level, text: None)
         self.active: Goal | None = None
-        self.pending: Goal | None = None
+        # goals waiting for their start, by stamp: each continues the one before it from its own
+        # stamp on (a stamp-0 goal waits alone)
+        self.waiting: list[Goal] = []
         self.stop: Stop | None = None  # a goal-less stop (after a path violation)
         self.stop_t0_ns = 0
         self.last_t_ns: int | None = None  # stamp of the last good tick
@@ -210,6 +235,11 @@ class Supervisor:
                        "aborted": 0, "ticks": 0, "bad_states": 0}
 
     # ------------------------------------------------------------------ queries
+    @property
+    def pending(self) -> Goal | None:
+        """The next goal to start, or None."""
+        return self.waiting[0] if self.waiting else None
+
     @property
     def mode(self) -> str:
         if self.lost_to:
@@ -238,6 +268,46 @@ class Supervisor:
             return DesiredState(self.last_q.copy(), np.zeros(self.n), np.zeros(self.n))
         return h
 
+    def desired_state(self, t_ns: int = 0) -> DesiredQuery:
+        """The desired state at sim time ``t_ns`` (0 = the latest tick); ValueError before
+        the latest tick (that past is gone) or before any state."""
+        if self.last_t_ns is None:
+            raise ValueError("the controller has no joint state yet (no tick to answer from)")
+        now = self.last_t_ns
+        t = int(t_ns) or now
+        if t < now:
+            raise ValueError(f"stamp {t / NS:.9f} s is before the controller's latest tick {now / NS:.9f} s "
+                             "(sim time); ask for the latest tick (0) or later")
+        g = self.active
+        for p in reversed(self.waiting):
+            if p.start_ns and t >= p.start_ns:
+                tt = (t - p.start_ns) / NS
+                return DesiredQuery(t, p.trajectory.sample(tt), tt < p.trajectory.duration, p.goal_id)
+        if g is not None and g.stop is not None:
+            return DesiredQuery(t, self.desired_at(t), (t - g.stop_t0_ns) / NS < g.stop.T, g.goal_id)
+        if g is not None:
+            return DesiredQuery(t, self.desired_at(t), (t - g.t0_ns) / NS < g.trajectory.duration, g.goal_id)
+        if self.stop is not None:
+            return DesiredQuery(t, self.desired_at(t), (t - self.stop_t0_ns) / NS < self.stop.T, "")
+        return DesiredQuery(t, self.desired_at(t), False, "")
+
+    def _ahead(self, start_ns: int) -> list:
+        """The waiting goals a goal stamped ``start_ns`` waits behind (stamped before it); the
+        others it replaces."""
+        if not start_ns:
+            return []
+        return [w for w in self.waiting if w.start_ns and w.start_ns < start_ns]
+
+    def join_state(self, start_ns: int) -> DesiredState:
+        """The desired state a goal stamped ``start_ns`` (0 = the next tick) must join: of the
+        last waiting goal stamped before it, else of what runs now (what
+        :meth:`desired_state` answers for that stamp)."""
+        t = start_ns or self.last_t_ns
+        ahead = self._ahead(start_ns)
+        if ahead:
+            return ahead[-1].trajectory.sample((t - ahead[-1].start_ns) / NS)
+        return self.desired_at(t)
+
     # ------------------------------------------------------------------- goals
     def _refuse(self, goal: Goal, code: int, reason: str) -> list:
         self.counts["refused"] += 1
@@ -262,12 +332,13 @@ class Supervisor:
             return self._refuse(goal, codes.OLD_HEADER_TIMESTAMP,
                                 f"header.stamp {goal.start_ns / NS:.9f} s is not after the controller's "
                                 f"time {now / NS:.9f} s (sim time); use 0 to start at once")
-        busy = self.active is not None or self.pending is not None
+        busy = self.active is not None or bool(self.waiting)
         if busy and self.config.policy == "reject":
             running = self.active or self.pending
             return self._refuse(goal, codes.INVALID_GOAL, f"goal {running.goal_id or '(topic)'} is running and "
                                                           "new_trajectory_policy is 'reject'")
-        ref = self.desired_at(goal.start_ns or now).q
+        ref_full = self.join_state(goal.start_ns)
+        ref = ref_full.q
         first = goal.trajectory.positions[0]
         dev = np.abs(first - ref)
         if np.any(dev > self.config.start_tolerance):
@@ -277,17 +348,34 @@ class Supervisor:
                                 f"the trajectory starts {dev[j]:.6g} rad away from the arm's desired position at "
                                 f"{name} (start {first[j]:.6g}, arm {ref[j]:.6g} rad); start_tolerance is "
                                 f"{self.config.start_tolerance:g} rad")
+        fs = goal.trajectory.fit_start
+        if goal.trajectory.fitted and goal.start_ns:
+            # the fit began from the desired state at the stamp as it was then: it must still be
+            v0, a0 = ((np.zeros(self.n), np.zeros(self.n)) if fs is None else
+                      (np.asarray(fs.qd, float), np.asarray(fs.qdd, float)))
+            for what, have, want, unit in (("velocity", v0, ref_full.qd, "rad/s"),
+                                           ("acceleration", a0, ref_full.qdd, "rad/s^2")):
+                gap = np.abs(have - want)
+                if np.any(gap > 1e-9 * (1.0 + np.abs(want))):
+                    j = int(np.argmax(gap))
+                    return self._refuse(goal, codes.INVALID_GOAL,
+                                        f"the arm's desired {what} at the goal's start changed while the goal was "
+                                        f"checked (joint {j + 1}: the fit began from {have[j]:.6g}, now "
+                                        f"{want[j]:.6g} {unit}; a newer goal or a cancel?); send it again")
         if goal.tolerances is None:
             goal.tolerances = self.config.tolerances
         goal.stats = TrackingStats(self.n)
         events = []
-        if self.pending is not None:
-            events += self._finish_goal(self.pending, codes.PREEMPTED,
+        ahead = self._ahead(goal.start_ns)
+        for w in self.waiting[len(ahead):]:
+            events += self._finish_goal(w, codes.PREEMPTED,
                                         f"replaced by goal {goal.goal_id or '(topic)'} before it started")
-        self.pending = goal
+        self.waiting = ahead + [goal]
         self.counts["accepted"] += 1
         self.log("info", f"goal {goal.goal_id or '(topic)'} accepted: {goal.kind or 'unnamed'}, "
                          f"{len(goal.trajectory.times)} points, {goal.trajectory.duration:.4f} s"
+                         + (f", {'accelerations' if goal.trajectory.fitted == 'velocities' else 'velocities and accelerations'}"
+                            " fitted" if goal.trajectory.fitted else "")
                          + (f", starts at {goal.start_ns / NS:.6f} s" if goal.start_ns else ""))
         tt = min((now - goal.start_ns) / NS, 0.0) if goal.start_ns else 0.0
         events.append(Feedback(goal.goal_id, now, tt, goal.trajectory.sample(0.0), self.last_q.copy(),
@@ -295,9 +383,16 @@ class Supervisor:
         return events
 
     def cancel(self, goal_id: str) -> list:
-        if self.pending is not None and self.pending.goal_id == goal_id:
-            g, self.pending = self.pending, None
-            return self._finish_goal(g, codes.CANCELED, "canceled before it started")
+        ids = [w.goal_id for w in self.waiting]
+        if goal_id in ids:
+            i = ids.index(goal_id)
+            g, behind = self.waiting[i], self.waiting[i + 1:]
+            self.waiting = self.waiting[:i]
+            events = self._finish_goal(g, codes.CANCELED, "canceled before it started")
+            for b in behind:  # they were to continue the canceled goal: they cannot join anything now
+                events += self._finish_goal(b, codes.CANCELED, f"canceled: goal {g.goal_id or '(topic)'}, which it "
+                                                               "was to follow, was canceled before it started")
+            return events
         g = self.active
         if g is None or g.goal_id != goal_id or g.stop is not None:
             return []
@@ -324,10 +419,11 @@ class Supervisor:
 
     def _abort_all(self, code: int, reason: str) -> list:
         events = []
-        for g in (self.active, self.pending):
+        for g in [self.active] + self.waiting:
             if g is not None:
                 events += self._finish_goal(g, code, reason)
-        self.active = self.pending = None
+        self.active = None
+        self.waiting = []
         self.stop = None
         return events
 
@@ -362,16 +458,19 @@ class Supervisor:
             self.fault = ""
         self.last_q, self.last_qd = q, qd
         p = self.pending
-        if p is not None and (p.start_ns == 0 or t_ns >= p.start_ns):
+        while p is not None and (p.start_ns == 0 or t_ns >= p.start_ns):
+            if self.active is not None or self.stop is not None:
+                self._log_splice(p, t_ns)
             if self.active is not None:
                 old = self.active
                 events += self._finish_goal(old, codes.CANCELED if old.stop is not None else codes.PREEMPTED,
                                             "" if old.stop is not None else
                                             f"replaced by goal {p.goal_id or '(topic)'}")
             self.stop = None
-            self.active, self.pending = p, None
+            self.active = self.waiting.pop(0)
             p.t0_ns = p.start_ns or t_ns
             self._last_feedback_ns = None
+            p = self.pending
         g = self.active
         desired = None
         tt = -1.0
@@ -400,6 +499,15 @@ class Supervisor:
         tick = Tick(t_ns, r.tau, r.saturated, r.e, r.ed, d, tt, q, qd, events)
         self.last_tick = tick
         return tick
+
+    def _log_splice(self, p: Goal, t_ns: int) -> None:
+        """How continuous the take-over of a moving arm is (a planner should make it exact)."""
+        was = self.desired_at(t_ns)
+        now = p.trajectory.sample((t_ns - (p.start_ns or t_ns)) / NS)
+        jumps = [float(np.max(np.abs(a - b))) for a, b in zip(now, was)]
+        level = "info" if max(jumps) <= 1e-9 else "warn"
+        self.log(level, f"goal {p.goal_id or '(topic)'} takes over at {t_ns / NS:.6f} s; desired state jumps by "
+                        f"{jumps[0]:.3g} rad, {jumps[1]:.3g} rad/s, {jumps[2]:.3g} rad/s^2")
 
     def _judge(self, g: Goal, t_ns: int, tt: float, e, ed) -> list:
         if g.stop is not None:  # canceled: done when at rest
