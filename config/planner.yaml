@@ -11,4 +11,5 @@ minjerk_planner:
     default_kind: minmax_jerk # changeable at run time
     sample_period: 0.01       # s, > 0; changeable at run time; requests may ask for another (0 = this)
     max_waypoints: 50         # most waypoints per time_parameterize request (2..100); bounds its cost
+    replan_lead: 0.6          # s of sim time: a goal executed while one runs takes over this far ahead, from the controller's desired state
     execute_timeout: 10.0     # s; how long `execute` waits for the controller to accept or refuse a goal

@@ -165,3 +165,64 @@ def test_bad_waypoint_paths_refused(planner, rclpy_node, make, needle):
     r = time_parameterize(rclpy_node, path=make())
     assert not r.success
     assert needle in r.message
+
+
+# ------------------------------------------------------------------ replanning mid-motion
+
+
+@pytest.fixture
+def bringup(launch, rclpy_node):
+    """The real sim, controller and planner as processes (ideal plant, as test_controller_beyond)."""
+    from test_action import Client
+
+    sim = launch("puma_sim", "puma_sim", ros_args=["--params-file", str(CONFIG / "puma_sim.yaml"),
+                                                   "-p", "profile:=ideal"])
+    ctl = launch("ct_pid_controller", "ct_pid_controller",
+                 ros_args=["--params-file", str(CONFIG / "controller.yaml"),
+                           "-p", "armature_compensation:=false", "-p", "friction_compensation:=false",
+                           "-p", "state_timeout:=5.0"])
+    # A lead long enough for planning from a moving state on a loaded machine (sim time runs
+    # faster than real time in lockstep).
+    planner = launch("minjerk_planner", "minjerk_planner",
+                     ros_args=["--params-file", str(CONFIG / "planner.yaml"), "-p", "replan_lead:=2.0"])
+    c = Client(rclpy_node, [sim, ctl, planner], all_states=False)
+    c.ready()
+    c.reset()
+    return c
+
+
+def test_a_second_execute_mid_motion_is_planned_from_the_desired_state(bringup, rclpy_node):
+    from minjerk_common.stamps import to_ns
+    from test_action import Q0 as HOME
+
+    c = bringup
+    q1, q2 = HOME + 0.5, HOME - 0.1
+    # The first from the hold (no start joints: the controller's hold position, at rest).
+    r1 = plan_motion(rclpy_node, kind="min_energy", goal_joints=q1.tolist(), duration=5.0, sample_period=0.001,
+                     execute=True)
+    assert r1.success, r1.message
+    assert to_ns(r1.start_stamp) == 0  # from rest: the first tick after acceptance
+    t1, Q1, QD1, QDD1 = arrays(r1.trajectory)
+    np.testing.assert_allclose(Q1[0], HOME, atol=1e-6)
+    c.wait(lambda: c.errors and c.errors[-1].trajectory_time > 1.0, 60, "the first motion at t = 1 s")
+    m = c.errors[-1]
+    start1 = to_ns(m.header.stamp) - int(round(m.trajectory_time * 1e9))  # the first goal's t = 0
+    r2 = plan_motion(rclpy_node, kind="min_energy", goal_joints=q2.tolist(), sample_period=0.001, execute=True)
+    assert r2.success, r2.message
+    ts = to_ns(r2.start_stamp)
+    assert ts > start1
+    _, Q2, QD2, QDD2 = arrays(r2.trajectory)
+    # The splice: the new trajectory starts in the first one's state at ts (a 1 ms knot of both).
+    k = (ts - start1) // 1_000_000
+    assert 0 < k < len(t1) - 1
+    for new, old in ((Q2[0], Q1[k]), (QD2[0], QD1[k]), (QDD2[0], QDD1[k])):
+        np.testing.assert_allclose(new, old, rtol=0, atol=1e-9)
+    c.wait(lambda: c.errors and to_ns(c.errors[-1].header.stamp) > ts + 100_000_000, 60, "the splice")
+    by = {to_ns(e.header.stamp): e for e in c.errors}
+    ms = 1_000_000
+    for s in (ts - ms, ts, ts + ms):
+        assert s in by, "no tracking message at the splice"
+    np.testing.assert_allclose(by[ts - ms].desired_position, Q1[k - 1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(by[ts].desired_position, Q2[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(by[ts].desired_velocity, QD2[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(by[ts + ms].desired_position, Q2[1], rtol=0, atol=1e-9)

@@ -61,9 +61,9 @@ from minjerk_common import names
 from minjerk_common.joints import JointMismatch, vector_by_name
 from minjerk_common.params import Param, ParameterError, ParameterSet
 from minjerk_common.spin import run
-from minjerk_common.stamps import seconds_to_ns, split_ns
+from minjerk_common.stamps import seconds_to_ns, set_ns, split_ns, to_ns
 from minjerk_interfaces.action import ExecuteTrajectory
-from minjerk_interfaces.srv import PlanMotion, TimeParameterize
+from minjerk_interfaces.srv import DesiredState, PlanMotion, TimeParameterize
 from puma_description import load_table
 
 from .planning import JOINT_KINDS, KINDS, MAX_VIAS, MotionRequest, PlanningError, goal_pose_of, plan, plan_waypoints
@@ -90,6 +90,10 @@ SCHEMA = (
           range=(0.0, float("inf")), exclusive_min=True),
     Param("max_waypoints", 50, "Most waypoints a time_parameterize request may carry (its spline system and, "
           "for minmax_jerk, its LP grow with them).", range=(2, MAX_VIAS)),
+    Param("replan_lead", 0.6, "With execute and no start joints while a goal runs: the new trajectory starts "
+          "this much sim time after the controller's latest tick, from the controller's desired state there "
+          "(planning and sending must fit in it; the lockstep sim can run faster than real time).", unit="s",
+          range=(0.0, 60.0), exclusive_min=True),
     Param("execute_timeout", 10.0, "How long plan_motion with execute waits for the controller to accept "
           "or refuse the goal (and for its action server to appear).", unit="s",
           range=(0.0, 600.0), exclusive_min=True),
@@ -218,6 +222,7 @@ class PlanService:
         # mutually exclusive group would hold them all until the first one returned).
         self.group = ReentrantCallbackGroup()
         self.action = ActionClient(self.node, ExecuteTrajectory, names.EXECUTE_TRAJECTORY, callback_group=self.group)
+        self.desired = self.node.create_client(DesiredState, names.DESIRED_STATE, callback_group=self.group)
         self.service = self.node.create_service(PlanMotion, names.PLAN_MOTION, self._on_plan,
                                                 qos_profile=SERVICE_QOS, callback_group=self.group)
         self.service.send_response = self._send_response(self.service.send_response)
@@ -309,9 +314,20 @@ class PlanService:
             # what clients send to check that responses reach them: answered at once, not logged
             resp.success, resp.message = False, "no goal: give goal_joints or goal_p, goal_n, goal_o, goal_a"
             return resp
+        stamp_ns = 0
         try:
-            start = np.asarray(req.start_joints) if len(req.start_joints) else await self._joint_state()
-            mreq = owner.motion_request(req, start)
+            if len(req.start_joints):
+                start = np.asarray(req.start_joints)
+                mreq = owner.motion_request(req, start)
+            elif req.execute and self.desired.service_is_ready():
+                # Execute from the controller's own desired state: continuous at the splice.
+                start, qd, qdd, stamp_ns = await self._desired_start()
+                mreq = owner.motion_request(req, start)
+                if qd is not None and mreq.start_velocities is None and mreq.start_accelerations is None:
+                    mreq.start_velocities, mreq.start_accelerations = qd, qdd
+            else:
+                start = await self._joint_state()
+                mreq = owner.motion_request(req, start)
             want_msg = bool(req.execute or not req.omit_trajectory)
             if _small(mreq):
                 p, traj = owner.plan_and_build(mreq, want_msg)
@@ -340,6 +356,8 @@ class PlanService:
         resp.peak_effort = [] if p.peak_effort is None else p.peak_effort.tolist()
         resp.binding_limit = p.binding_limit
         if req.execute:
+            set_ns(traj.header.stamp, stamp_ns)
+            resp.start_stamp = traj.header.stamp
             ok, goal_id, text = await self._execute(traj, p.kind)
             resp.success, resp.goal_id = ok, goal_id
             resp.message = f"{p.message}; {text}" if p.message else text
@@ -369,6 +387,33 @@ class PlanService:
         resp.peak_acceleration = p.peak_acceleration.tolist()
         resp.peak_jerk = p.peak_jerk.tolist()
         return resp
+
+    async def _desired(self, stamp_ns: int):
+        req = DesiredState.Request()
+        set_ns(req.stamp, stamp_ns)
+        fut = self.desired.call_async(req)
+        _, timer = self._after(self.owner.params.execute_timeout, fut, None)
+        r = await fut
+        self.node.destroy_timer(timer)
+        if r is None:
+            raise PlanningError(f"no answer from {names.DESIRED_STATE} within "
+                                f"{self.owner.params.execute_timeout:g} s: cannot plan from the controller's state")
+        if not r.success:
+            raise PlanningError(f"{names.DESIRED_STATE}: {r.message}")
+        return r
+
+    async def _desired_start(self):
+        """(q, qd, qdd, stamp_ns) to plan from: the hold position (at rest, stamp 0 = the first tick
+        after acceptance), or, while a goal runs, its desired state ``replan_lead`` s after the
+        latest tick, where the new trajectory takes over."""
+        now = await self._desired(0)
+        names_ = self.owner.joint_names
+        pick = lambda r, f: vector_by_name(r.joint_names, getattr(r, f), names_, f"desired {f}")  # noqa: E731
+        if not now.moving:
+            return pick(now, "position"), None, None, 0
+        at = to_ns(now.stamp) + int(seconds_to_ns(self.owner.params.replan_lead))
+        x = await self._desired(at)
+        return pick(x, "position"), pick(x, "velocity"), pick(x, "acceleration"), at
 
     async def _joint_state(self, wait: float = 1.0) -> np.ndarray:
         """The latest /joint_states (a first request waits up to ``wait`` s for one)."""
