@@ -12,6 +12,15 @@ the node keeps serving. The request's start velocities/accelerations, vias, timi
 cost weights go to planning.plan as they are; the response reports via_times, the jerk
 and effort limits, peak_effort (dynamic timing, Section 5 kinds) and binding_limit.
 
+Execute without start joints, when the controller serves ``/ct_pid_controller/desired_state``:
+the plan starts from the controller's own desired state, so position, velocity and
+acceleration are continuous where the new goal takes over. Holding: from the hold
+position at rest (stamp 0, the first tick after acceptance). While a goal runs: from its
+desired (q, q', q'') ``replan_lead`` s of sim time after the latest tick, and the new
+trajectory is stamped there (``start_stamp``), so the controller splices it in at that
+tick; planning and sending must fit in the lead, or the controller refuses the old stamp.
+Without the service the start is the latest ``/joint_states`` at rest, as before.
+
 Service ``/minjerk_planner/time_parameterize`` (TimeParameterize) times a geometric
 waypoint path (a JointTrajectory of positions only, mapped by joint name; at most
 ``max_waypoints``, so the cost of one request is bounded) with planning.plan_waypoints,
