@@ -8,7 +8,23 @@ once the controller accepted it (its first feedback: success + goal_id) or refus
 (a result before any feedback: success = false + the controller's error_string), or
 after ``execute_timeout`` (success = false, the reason). ``omit_trajectory`` leaves the
 trajectory out of the response. Bad requests get ``success = false`` and a message;
-the node keeps serving.
+the node keeps serving. The request's start velocities/accelerations, vias, timing and
+cost weights go to planning.plan as they are; the response reports via_times, the jerk
+and effort limits, peak_effort (dynamic timing, Section 5 kinds) and binding_limit.
+
+Execute without start joints, when the controller serves ``/ct_pid_controller/desired_state``:
+the plan starts from the controller's own desired state, so position, velocity and
+acceleration are continuous where the new goal takes over. Holding: from the hold
+position at rest (stamp 0, the first tick after acceptance). While a goal runs: from its
+desired (q, q', q'') ``replan_lead`` s of sim time after the latest tick, and the new
+trajectory is stamped there (``start_stamp``), so the controller splices it in at that
+tick; planning and sending must fit in the lead, or the controller refuses the old stamp.
+Without the service the start is the latest ``/joint_states`` at rest, as before.
+
+Service ``/minjerk_planner/time_parameterize`` (TimeParameterize) times a geometric
+waypoint path (a JointTrajectory of positions only, mapped by joint name; at most
+``max_waypoints``, so the cost of one request is bounded) with planning.plan_waypoints,
+in the planning pool.
 
 Three nodes in one process, for reasons of the executor:
 
@@ -54,12 +70,13 @@ from minjerk_common import names
 from minjerk_common.joints import JointMismatch, vector_by_name
 from minjerk_common.params import Param, ParameterError, ParameterSet
 from minjerk_common.spin import run
-from minjerk_common.stamps import seconds_to_ns, split_ns
+from minjerk_common.stamps import seconds_to_ns, set_ns, split_ns, to_ns
 from minjerk_interfaces.action import ExecuteTrajectory
-from minjerk_interfaces.srv import PlanMotion
+from minjerk_interfaces.srv import DesiredState, PlanMotion, TimeParameterize
 from puma_description import load_table
 
-from .planning import JOINT_KINDS, KINDS, MotionRequest, PlanningError, goal_pose_of, plan
+from .planning import JOINT_KINDS, KINDS, MAX_VIAS, MotionRequest, PlanningError, goal_pose_of, plan, plan_waypoints
+from .profiles import MIN_ENERGY
 
 
 def _unique(values) -> str | None:
@@ -80,6 +97,12 @@ SCHEMA = (
     Param("sample_period", 0.01, "Sample period of returned trajectories when a request gives 0. The "
           "controller interpolates between samples with quintic Hermite splines.", unit="s",
           range=(0.0, float("inf")), exclusive_min=True),
+    Param("max_waypoints", 50, "Most waypoints a time_parameterize request may carry (its spline system and, "
+          "for minmax_jerk, its LP grow with them).", range=(2, MAX_VIAS)),
+    Param("replan_lead", 0.6, "With execute and no start joints while a goal runs: the new trajectory starts "
+          "this much sim time after the controller's latest tick, from the controller's desired state there "
+          "(planning and sending must fit in it; the lockstep sim can run faster than real time).", unit="s",
+          range=(0.0, 60.0), exclusive_min=True),
     Param("execute_timeout", 10.0, "How long plan_motion with execute waits for the controller to accept "
           "or refuse the goal (and for its action server to appear).", unit="s",
           range=(0.0, 600.0), exclusive_min=True),
@@ -208,9 +231,14 @@ class PlanService:
         # mutually exclusive group would hold them all until the first one returned).
         self.group = ReentrantCallbackGroup()
         self.action = ActionClient(self.node, ExecuteTrajectory, names.EXECUTE_TRAJECTORY, callback_group=self.group)
+        self.desired = self.node.create_client(DesiredState, names.DESIRED_STATE, callback_group=self.group)
         self.service = self.node.create_service(PlanMotion, names.PLAN_MOTION, self._on_plan,
                                                 qos_profile=SERVICE_QOS, callback_group=self.group)
         self.service.send_response = self._send_response(self.service.send_response)
+        self.tp_service = self.node.create_service(TimeParameterize, names.TIME_PARAMETERIZE,
+                                                   self._on_time_parameterize, qos_profile=SERVICE_QOS,
+                                                   callback_group=self.group)
+        self.tp_service.send_response = self._send_response(self.tp_service.send_response)
         self.undelivered = 0  # responses the middleware gave up on, even after retries
         self.executor.add_node(self.node)
         self.node.create_timer(5.0, owner.state.drop_if_unused, callback_group=self.group)
@@ -295,9 +323,20 @@ class PlanService:
             # what clients send to check that responses reach them: answered at once, not logged
             resp.success, resp.message = False, "no goal: give goal_joints or goal_p, goal_n, goal_o, goal_a"
             return resp
+        stamp_ns = 0
         try:
-            start = np.asarray(req.start_joints) if len(req.start_joints) else await self._joint_state()
-            mreq = owner.motion_request(req, start)
+            if len(req.start_joints):
+                start = np.asarray(req.start_joints)
+                mreq = owner.motion_request(req, start)
+            elif req.execute and self.desired.service_is_ready():
+                # Execute from the controller's own desired state: continuous at the splice.
+                start, qd, qdd, stamp_ns = await self._desired_start()
+                mreq = owner.motion_request(req, start)
+                if qd is not None and mreq.start_velocities is None and mreq.start_accelerations is None:
+                    mreq.start_velocities, mreq.start_accelerations = qd, qdd
+            else:
+                start = await self._joint_state()
+                mreq = owner.motion_request(req, start)
             want_msg = bool(req.execute or not req.omit_trajectory)
             if _small(mreq):
                 p, traj = owner.plan_and_build(mreq, want_msg)
@@ -320,11 +359,70 @@ class PlanService:
         resp.peak_acceleration = p.peak_acceleration.tolist()
         resp.peak_jerk = p.peak_jerk.tolist()
         resp.configuration = p.configuration
+        resp.via_times = p.via_times.tolist()
+        resp.jerk_limits = p.jerk_limits.tolist()
+        resp.effort_limits = p.effort_limits.tolist()
+        resp.peak_effort = [] if p.peak_effort is None else p.peak_effort.tolist()
+        resp.binding_limit = p.binding_limit
         if req.execute:
+            set_ns(traj.header.stamp, stamp_ns)
+            resp.start_stamp = traj.header.stamp
             ok, goal_id, text = await self._execute(traj, p.kind)
             resp.success, resp.goal_id = ok, goal_id
             resp.message = f"{p.message}; {text}" if p.message else text
         return resp
+
+    async def _on_time_parameterize(self, req, resp):
+        owner = self.owner
+        try:
+            P = owner.waypoints(req.path)
+            dt = req.sample_period or owner.params.sample_period
+            p, traj = await self._in_pool(owner.parameterize_and_build, P, req.kind or MIN_ENERGY, req.duration,
+                                          dt, not req.omit_trajectory)
+        except PlanningError as e:
+            resp.success, resp.message = False, str(e)
+            self.log.warning(f"time_parameterize refused: {e}")
+            return resp
+        except Exception as e:  # noqa: BLE001 - a bug must not take the service down
+            resp.success, resp.message = False, f"internal error: {type(e).__name__}: {e}"
+            self.log.error(f"time_parameterize failed: {traceback.format_exc()}")
+            return resp
+        resp.success, resp.message = True, p.message
+        if not req.omit_trajectory:
+            resp.trajectory = traj
+        resp.duration = float(p.duration)
+        resp.waypoint_times = p.via_times.tolist()
+        resp.peak_velocity = p.peak_velocity.tolist()
+        resp.peak_acceleration = p.peak_acceleration.tolist()
+        resp.peak_jerk = p.peak_jerk.tolist()
+        return resp
+
+    async def _desired(self, stamp_ns: int):
+        req = DesiredState.Request()
+        set_ns(req.stamp, stamp_ns)
+        fut = self.desired.call_async(req)
+        _, timer = self._after(self.owner.params.execute_timeout, fut, None)
+        r = await fut
+        self.node.destroy_timer(timer)
+        if r is None:
+            raise PlanningError(f"no answer from {names.DESIRED_STATE} within "
+                                f"{self.owner.params.execute_timeout:g} s: cannot plan from the controller's state")
+        if not r.success:
+            raise PlanningError(f"{names.DESIRED_STATE}: {r.message}")
+        return r
+
+    async def _desired_start(self):
+        """(q, qd, qdd, stamp_ns) to plan from: the hold position (at rest, stamp 0 = the first tick
+        after acceptance), or, while a goal runs, its desired state ``replan_lead`` s after the
+        latest tick, where the new trajectory takes over."""
+        now = await self._desired(0)
+        names_ = self.owner.joint_names
+        pick = lambda r, f: vector_by_name(r.joint_names, getattr(r, f), names_, f"desired {f}")  # noqa: E731
+        if not now.moving:
+            return pick(now, "position"), None, None, 0
+        at = to_ns(now.stamp) + int(seconds_to_ns(self.owner.params.replan_lead))
+        x = await self._desired(at)
+        return pick(x, "position"), pick(x, "velocity"), pick(x, "acceleration"), at
 
     async def _joint_state(self, wait: float = 5.0) -> np.ndarray:
         """The latest /joint_states (a first request waits up to ``wait`` s for one: the
@@ -383,9 +481,17 @@ class PlanService:
                                 f"({error_code_name(result.error_code)}): {result.error_string}")
 
 
+def _given(values):
+    """A request's optional array: None when empty."""
+    return np.asarray(values, dtype=float) if len(values) else None
+
+
 def _small(m: MotionRequest) -> bool:
+    """Rest-to-rest joint kinds with kinematic timing (closed form): cheap enough inline."""
     try:
-        return bool(m.kind in JOINT_KINDS and m.duration > 0 and m.sample_period > 0
+        beyond = (m.start_velocities is not None or m.start_accelerations is not None or m.via_joints is not None
+                  or m.via_poses is not None or (m.timing or "kinematic") != "kinematic")
+        return bool(m.kind in JOINT_KINDS and not beyond and m.duration > 0 and m.sample_period > 0
                     and m.duration / m.sample_period <= INLINE_SAMPLES)
     except TypeError:
         return False  # let the planner say what is wrong with it
@@ -422,7 +528,36 @@ class PlannerNode(Node):
             goal_pose=None if pose is None else tuple(np.asarray(v) for v in pose),
             duration=req.duration,
             configuration=req.configuration,
+            start_velocities=_given(req.start_velocities),
+            start_accelerations=_given(req.start_accelerations),
+            via_joints=_given(req.via_joints),
+            via_poses=_given(req.via_poses),
+            timing=req.timing,
+            cost_weights=_given(req.cost_weights),
         )
+
+    def waypoints(self, path) -> np.ndarray:
+        """The positions of a geometric path (JointTrajectory, positions only) in our joint order."""
+        m = len(path.points)
+        cap = self.params.max_waypoints
+        if m > cap:
+            raise PlanningError(f"{m} waypoints: the cap is {cap} per request (parameter max_waypoints)")
+        names_ = list(path.joint_names) or list(self.joint_names)
+        out = np.empty((m, len(self.joint_names)))
+        for k, pt in enumerate(path.points):
+            if len(pt.velocities) or len(pt.accelerations):
+                raise PlanningError(f"waypoint {k + 1} carries velocities or accelerations: time_parameterize "
+                                    "takes a geometric path, positions only (its timing is what it computes)")
+            try:
+                out[k] = vector_by_name(names_, pt.positions, self.joint_names, f"waypoint {k + 1} positions")
+            except JointMismatch as e:
+                raise PlanningError(str(e)) from None
+        return out
+
+    def parameterize_and_build(self, P, kind, duration, sample_period, want_msg: bool):
+        """Time the waypoints and build the message if it is wanted (runs in a planning thread)."""
+        p = plan_waypoints(P, self.table, kind, duration, sample_period)
+        return p, (to_joint_trajectory(p, self.joint_names) if want_msg else None)
 
     def plan_and_build(self, mreq: MotionRequest, want_msg: bool):
         """Plan, and build the message if it is wanted (runs in a planning thread)."""
