@@ -227,3 +227,23 @@ def test_a_second_execute_mid_motion_is_planned_from_the_desired_state(bringup, 
     np.testing.assert_allclose(by[ts].desired_position, Q2[0], rtol=0, atol=1e-9)
     np.testing.assert_allclose(by[ts].desired_velocity, QD2[0], rtol=0, atol=1e-9)
     np.testing.assert_allclose(by[ts + ms].desired_position, Q2[1], rtol=0, atol=1e-9)
+
+
+def test_call_sends_vias_and_start_velocities_and_reports_them(launch, ros_domain):
+    """./minjerk call passes the new request fields through the real service."""
+    import json
+    import subprocess
+
+    launch("minjerk_planner", "minjerk_planner", params_file=CONFIG / "planner.yaml")
+    base = ["./minjerk", "call", "--kind", "min_energy", "--start-joints", "0.1,0.6,-0.9,0.2,0.5,-0.3",
+            "--goal-joints", "0.5,0.4,-0.7,0.3,0.4,-0.2", "--timeout", "30"]
+    root = str(CONFIG.parent)
+    r = subprocess.run(base + ["--via", "0.3,0.5,-0.8,0.2,0.5,-0.3", "--json"], capture_output=True, text=True,
+                       timeout=120, cwd=root)
+    assert r.returncode == 0, r.stdout + r.stderr
+    d = json.loads(r.stdout)
+    assert d["success"] and len(d["via_times"]) == 1 and 0 < d["via_times"][0] < d["duration"]
+    assert len(d["jerk_limits"]) == 6
+    r = subprocess.run(base + ["--start-velocities", "9,0,0,0,0,0"], capture_output=True, text=True, timeout=120,
+                       cwd=root)
+    assert r.returncode != 0 and "start velocity of joint 1" in r.stderr, r.stdout + r.stderr

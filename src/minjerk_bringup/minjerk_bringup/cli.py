@@ -37,6 +37,7 @@ def parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("call", help="call /minjerk_planner/plan_motion")
     add_goal_arguments(c)
+    add_plan_arguments(c)
     c.add_argument("--execute", action="store_true",
                    help="also execute it: the planner sends the ExecuteTrajectory goal and answers with its goal id "
                         "once the controller accepted or refused it")

@@ -31,6 +31,14 @@ def build_request(args) -> PlanMotion.Request:
     req.configuration = args.configuration
     req.execute = bool(getattr(args, "execute", False))
     req.omit_trajectory = bool(getattr(args, "omit_trajectory", False))
+    req.timing = getattr(args, "timing", "") or ""
+    for field, value in (("start_velocities", getattr(args, "start_velocities", None)),
+                         ("start_accelerations", getattr(args, "start_accelerations", None)),
+                         ("cost_weights", getattr(args, "cost_weights", None))):
+        if value is not None:
+            setattr(req, field, [float(x) for x in value])
+    vias = getattr(args, "via", None) or []
+    req.via_joints = [float(x) for v in vias for x in v]
     return req
 
 
@@ -57,7 +65,10 @@ def response_dict(resp) -> dict:
         "peak_velocity": list(resp.peak_velocity), "peak_acceleration": list(resp.peak_acceleration),
         "peak_jerk": list(resp.peak_jerk), "configuration": resp.configuration,
         "joint_names": list(resp.trajectory.joint_names), "points": len(resp.trajectory.points),
-        "goal_id": resp.goal_id,
+        "goal_id": resp.goal_id, "start_stamp": resp.start_stamp.sec + resp.start_stamp.nanosec * 1e-9,
+        "via_times": list(resp.via_times), "jerk_limits": list(resp.jerk_limits),
+        "effort_limits": list(resp.effort_limits), "peak_effort": list(resp.peak_effort),
+        "binding_limit": resp.binding_limit,
     }
 
 
