@@ -296,6 +296,11 @@ class Plant:
                                    if self._encoder else np.zeros(n))
         self._velocity_difference = self._encoder and enc["velocity"] == "difference"
         self._limit_tol = float(cfg["limit_tolerance"])
+        # per-tick constants (the hot path works on 6-element arrays: numpy's per-call cost dominates)
+        self._neg_tau_max = -self.tau_max
+        self._armature_on = bool(cfg["armature"])
+        self._limit_lo = self.q_min + self._limit_tol
+        self._limit_hi = self.q_max - self._limit_tol
 
         # PyBullet: own client, everything addressed by physicsClientId.
         self._client = pb.connect(pb.GUI if gui else pb.DIRECT)
@@ -357,7 +362,8 @@ class Plant:
         if v.shape != (self.n,):
             raise ValueError(f"{what} must have {self.n} values ({', '.join(self.joint_names)}), "
                              f"got shape {v.shape}")
-        if not np.all(np.isfinite(v)):
+        # a sum of finite values is finite unless it overflows: then look element by element
+        if not math.isfinite(sum(v.tolist())) and not np.isfinite(v).all():
             bad = [self.joint_names[i] for i in np.flatnonzero(~np.isfinite(v))]
             raise ValueError(f"{what} must be finite; NaN/inf at {bad}")
         return v
@@ -373,8 +379,7 @@ class Plant:
 
     def _read(self):
         states = pb.getJointStates(self._body, self._idx, physicsClientId=self._client)
-        return (np.array([s[0] for s in states], dtype=float),
-                np.array([s[1] for s in states], dtype=float))
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
 
     def _advance(self, tau_bullet: np.ndarray) -> None:
         pb.setJointMotorControlArray(self._body, self._idx, pb.TORQUE_CONTROL, forces=tau_bullet.tolist(),
@@ -392,12 +397,15 @@ class Plant:
     def _quantise(self, q: np.ndarray) -> np.ndarray:
         if not self._encoder:
             return q
-        return np.round(q / self.encoder_resolution) * self.encoder_resolution
+        x = q / self.encoder_resolution
+        np.rint(x, out=x)  # what np.round(x) does (half to even), without its wrapper
+        x *= self.encoder_resolution
+        return x
 
     def _set_actuator(self, tau: np.ndarray) -> None:
         """Lag state and delay line at ``tau`` (clipped if the profile saturates)."""
         if self._saturate:
-            tau = np.clip(tau, -self.tau_max, self.tau_max)
+            tau = np.minimum(np.maximum(tau, self._neg_tau_max), self.tau_max)
         self._tau_act = tau.copy()
         self._queue = collections.deque([tau.copy() for _ in range(self._delay)])
 
@@ -429,7 +437,7 @@ class Plant:
         return self._tau_bullet.copy()
 
     def _limit_hit(self) -> np.ndarray:
-        return (self._q <= self.q_min + self._limit_tol) | (self._q >= self.q_max - self._limit_tol)
+        return (self._q <= self._limit_lo) | (self._q >= self._limit_hi)
 
     def reset(self, q, qd=None, *, tau=None, t: float | None = None) -> PlantState:
         """Put the arm at ``q`` (within the URDF limits) with velocity ``qd`` (default 0).
@@ -469,13 +477,14 @@ class Plant:
         if self._delay:
             self._queue.append(tau_cmd)
             tau_cmd = self._queue.popleft()
-        if self._saturate:
-            tau_cmd = np.clip(tau_cmd, -self.tau_max, self.tau_max)
+        if self._saturate:  # = np.clip for finite values, without its wrapper
+            tau_cmd = np.minimum(np.maximum(tau_cmd, self._neg_tau_max), self.tau_max)
         self._tau_act = self._tau_act + self._lag_gain * (tau_cmd - self._tau_act)
         tau = self._tau_act
         q, qd = self._q, self._qd
-        f = self.friction(qd) if self._has_friction else np.zeros(self.n)
-        if self.config["armature"]:
+        f = (friction_torque(qd, self._viscous, self._coulomb_pos, self._coulomb_neg, self._width)
+             if self._has_friction else np.zeros(self.n))
+        if self._armature_on:
             qdd = pin.aba(self._model_ia, self._data_ia, q, qd, tau - f)
             tau_bullet = pin.rnea(self.model, self._data, q, qd, qdd).copy()
         else:

@@ -150,7 +150,8 @@ class CommandValidator:
             perm = self._perm(names)
             tau = np.empty(self.n)
             tau[perm] = e
-        if not np.isfinite(tau).all():
+        # a sum of finite values is finite unless it overflows: then look element by element
+        if not math.isfinite(sum(tau.tolist())) and not np.isfinite(tau).all():
             bad = [self.joint_names[i] for i in np.flatnonzero(~np.isfinite(tau))]
             raise CommandError("non_finite", f"effort must be finite; NaN/inf at {bad}")
         return tau
@@ -303,7 +304,7 @@ class SimStepper:
         self.stamp_ns += self.dt_ns
         self.counters.steps += 1
         hit = state.limit_hit
-        if hit.any() or self._at_limit.any():
+        if any(hit.tolist()) or any(self._at_limit.tolist()):  # builtins: cheaper than ndarray.any on 6
             new = hit & ~self._at_limit
             if new.any():
                 self.counters.limit_hits += int(new.sum())
