@@ -176,8 +176,9 @@ class Controller:
         qd = np.asarray(qd, dtype=float)
         if q.shape != (self.n,) or qd.shape != (self.n,):
             raise ValueError(f"q and qd must have shape ({self.n},), got {q.shape}, {qd.shape}")
-        # A sum is non-finite iff a term is (or it overflows, which no joint state does).
-        if not math.isfinite(float(q.sum()) + float(qd.sum()) + float(t)):
+        # A sum is non-finite iff a term is (or it overflows, which no joint state does);
+        # builtin sum over tolist() is much cheaper than ndarray.sum on 6 values.
+        if not math.isfinite(sum(q.tolist()) + sum(qd.tolist()) + float(t)):
             raise NonFiniteStateError(
                 f"non-finite joint state (t={t}, q={q.tolist()}, qd={qd.tolist()}); holding the "
                 "last good command")
@@ -185,8 +186,11 @@ class Controller:
             if self.hold_target is None:
                 self.hold(q)
             desired = self.hold_target
-        qdes, vdes, ades = (np.asarray(x, dtype=float) for x in desired)
-        if not math.isfinite(float(qdes.sum()) + float(vdes.sum()) + float(ades.sum())):
+        qdes, vdes, ades = desired
+        qdes = np.asarray(qdes, dtype=float)
+        vdes = np.asarray(vdes, dtype=float)
+        ades = np.asarray(ades, dtype=float)
+        if not math.isfinite(sum(qdes.tolist()) + sum(vdes.tolist()) + sum(ades.tolist())):
             raise NonFiniteStateError("non-finite desired state; holding the last good command")
         dt = 0.0 if self.last_time is None else min(max(t - self.last_time, 0.0), self.max_dt)
         g = self.gains
@@ -200,13 +204,13 @@ class Controller:
             f = self.friction
             tau_raw = tau_raw + friction_torque(vdes, f.viscous, f.coulomb_pos, f.coulomb_neg,
                                                 f.velocity_epsilon)
-        if not math.isfinite(float(tau_raw.sum())):
+        if not math.isfinite(sum(tau_raw.tolist())):
             raise NonFiniteStateError("the law produced a non-finite torque; holding the last good command")
         saturated = np.abs(tau_raw) > self.tau_max
         tau = np.minimum(np.maximum(tau_raw, self._neg_tau_max), self.tau_max)
         if self.anti_windup:
             # Conditional integration: no integration that pushes deeper into saturation.
-            if saturated.any():
+            if any(saturated.tolist()):
                 freeze = saturated & ((e > 0.0) == (tau_raw > 0.0))
                 z = np.where(freeze, self.integral, z)
             self.integral = z

@@ -97,6 +97,8 @@ class Trajectory:
     def sample(self, t) -> DesiredState:
         """Desired state at time(s) ``t`` (s from the trajectory's start); a scalar ``t``
         gives arrays of shape (n,), an array of shape (m,) gives (m, n)."""
+        if type(t) is float:  # the per-tick call: skip the array round trip
+            return self._sample_one(t)
         t_arr = np.asarray(t, dtype=float)
         if t_arr.ndim == 0:
             return self._sample_one(float(t_arr))

@@ -53,6 +53,7 @@ answered) gets the same command again.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Callable, NamedTuple, Sequence
 
@@ -437,11 +438,13 @@ class Supervisor:
             return replace(self.last_tick, events=[], repeat=True)
         q = np.asarray(q, dtype=float)
         qd = np.asarray(qd, dtype=float)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        # a sum of finite values is finite unless it overflows: then look element by element
+        if (not math.isfinite(sum(q.tolist()) + sum(qd.tolist()))
+                and not (np.isfinite(q).all() and np.isfinite(qd).all())):
             return self.bad_state(t_ns, f"non-finite joint state: q = {q.tolist()}, qd = {qd.tolist()}")
         events = []
         self.now_ns = t_ns
-        jump = 0.0 if self.last_q is None else float(np.max(np.abs(q - self.last_q)))
+        jump = 0.0 if self.last_q is None else max(np.abs(q - self.last_q).tolist())
         back = self.last_t_ns is not None and t_ns < self.last_t_ns
         if self._reset_next or back or jump > self.config.jump_threshold:
             if not self._reset_next:
@@ -521,7 +524,7 @@ class Supervisor:
         if tt < T:
             ae, aed = np.abs(e), np.abs(ed)
             bad = (ae > tol.path_position) | (aed > tol.path_velocity)
-            if bad.any():
+            if any(bad.tolist()):
                 j = int(np.argmax(bad))
                 name = g.trajectory.joint_names[j] if g.trajectory.joint_names else f"joint {j}"
                 what = (f"position error {e[j]:.4g} rad (tolerance {tol.path_position[j]:g})"
