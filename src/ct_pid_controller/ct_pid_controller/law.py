@@ -141,6 +141,7 @@ class Controller:
             raise ValueError(f"integral_limit must be >= 0 rad s, got {integral_limit}")
         self.integral_limit = float(integral_limit)
         self.friction = friction
+        self._friction_key = self._friction_of = self._friction_ff = None  # last feedforward, see step
         self.max_dt = float(max_dt)
         self.anti_windup = bool(anti_windup)
         self._zero = np.zeros(self.n)
@@ -202,8 +203,14 @@ class Controller:
         tau_raw = pin.rnea(self.model, self.data, q, qd, a)
         if self.friction is not None:
             f = self.friction
-            tau_raw = tau_raw + friction_torque(vdes, f.viscous, f.coulomb_pos, f.coulomb_neg,
-                                                f.velocity_epsilon)
+            # the feedforward depends on qd_d only: while holding (qd_d = 0 tick after tick) it is
+            # the same; the key is qd_d's bytes, so even the sign of a zero is respected
+            key = vdes.tobytes()
+            if key != self._friction_key or f is not self._friction_of:
+                self._friction_ff = friction_torque(vdes, f.viscous, f.coulomb_pos, f.coulomb_neg,
+                                                    f.velocity_epsilon)
+                self._friction_key, self._friction_of = key, f
+            tau_raw = tau_raw + self._friction_ff
         if not math.isfinite(sum(tau_raw.tolist())):
             raise NonFiniteStateError("the law produced a non-finite torque; holding the last good command")
         saturated = np.abs(tau_raw) > self.tau_max
