@@ -145,9 +145,10 @@ class Trajectory:
         x = t - times[k]
         x2 = x * x
         x3 = x2 * x
-        basis = np.array([[1.0, x, x2, x3, x3 * x, x3 * x2],
-                          [0.0, 1.0, 2.0 * x, 3.0 * x2, 4.0 * x3, 5.0 * x3 * x],
-                          [0.0, 0.0, 2.0, 6.0 * x, 12.0 * x2, 20.0 * x3]])
+        # a flat list converts faster than a nested one (the per-tick path)
+        basis = np.array([1.0, x, x2, x3, x3 * x, x3 * x2,
+                          0.0, 1.0, 2.0 * x, 3.0 * x2, 4.0 * x3, 5.0 * x3 * x,
+                          0.0, 0.0, 2.0, 6.0 * x, 12.0 * x2, 20.0 * x3]).reshape(3, 6)
         out = basis @ self._coef[k]
         return DesiredState(out[0], out[1], out[2])
 
