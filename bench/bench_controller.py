@@ -20,7 +20,7 @@ Section 6 trajectory (1.8 s, 1 kHz knots) and back, then as re-published states.
 The callback publishes for real: ``/effort_command`` and ``~/tracking_error``
 (nobody subscribes). On the way back, the parts of the callback are timed by
 wrapping them: ``Trajectory.sample``, ``Controller.step``, ``TrackingStats.add``,
-``_publish_command`` and ``_publish_tracking`` (message build + publish), and
+``_command`` and ``_tracking`` (message build + publish), and
 the two ``Publisher.publish`` calls inside them on their own.
 """
 from __future__ import annotations
@@ -159,9 +159,10 @@ def node_tick_costs(node, table, hold_ticks=300, repeat_ticks=300, seed=0) -> di
     """Per-tick cost (us) of ``node.on_joint_state`` (a constructed CtPidControllerNode),
     fed JointState messages directly; see the module docstring. Returns a dict of
     ``{case: (median us, mean us, calls)}`` plus ``"accept_ms"``, the cost of
-    ``on_trajectory`` for the 1801-point trajectory."""
+    ``on_trajectory`` plus the worker's check of the 1801-point trajectory."""
     from sensor_msgs.msg import JointState
 
+    from ct_pid_controller.supervisor import Goal
     from minjerk_planner.node import to_joint_trajectory
 
     q0, fwd, back = section6_plans(table)
@@ -198,18 +199,23 @@ def node_tick_costs(node, table, hold_ticks=300, repeat_ticks=300, seed=0) -> di
     for plan_, label in ((fwd, "trajectory"), (back, "trajectory back, parts wrapped")):
         msg = to_joint_trajectory(plan_, names)
         t0 = time.perf_counter()
-        node.on_trajectory(msg)
+        node.on_trajectory(msg)  # hands the goal to the checking worker
+        item = node._checked.get(timeout=60.0)  # the worker's verdict (what the next tick drains)
         accept.append(1e3 * (time.perf_counter() - t0))
-        if node.pending is None:
-            raise RuntimeError(f"the controller rejected the bench trajectory: {node.last_rejection}")
+        if not isinstance(item, Goal):
+            raise RuntimeError(f"the controller refused the bench trajectory: {item[3]}")
+        node._checked.put(item)
+        node._drain()  # as the next /joint_states callback does: offer it to the supervisor
+        goal = node.supervisor.pending
+        if goal is None:
+            raise RuntimeError(f"the supervisor refused the bench trajectory: {node.supervisor.counts}")
         parts, wrapped = {}, []
         if label.endswith("wrapped"):
-            motion = node.pending
-            for name, obj, attr in (("Trajectory.sample", motion.traj, "sample"),
+            for name, obj, attr in (("Trajectory.sample", goal.trajectory, "sample"),
                                     ("Controller.step", node.controller, "step"),
-                                    ("TrackingStats.add", motion.stats, "add"),
-                                    ("_publish_command (build + publish)", node, "_publish_command"),
-                                    ("_publish_tracking (build + publish)", node, "_publish_tracking"),
+                                    ("TrackingStats.add", goal.stats, "add"),
+                                    ("_command (build + publish)", node, "_command"),
+                                    ("_tracking (build + publish)", node, "_tracking"),
                                     ("cmd_pub.publish (/effort_command, DDS write)", node.cmd_pub, "publish"),
                                     ("err_pub.publish (~/tracking_error, DDS write)", node.err_pub, "publish")):
                 parts[name] = [0, 0.0]
@@ -218,8 +224,9 @@ def node_tick_costs(node, table, hold_ticks=300, repeat_ticks=300, seed=0) -> di
         # the pending trajectory starts at the next state; its last tick completes it
         msgs = [state(q, qd) for q, qd in zip(plan_.q, plan_.qd)] + [state(plan_.q[-1], zero)]
         us = feed(msgs)
-        if node.motion is not None or node.counts["completed"] < (1 if plan_ is fwd else 2):
-            raise RuntimeError(f"the bench trajectory did not complete: {node.counts}")
+        sup = node.supervisor
+        if sup.active is not None or sup.counts["succeeded"] < (1 if plan_ is fwd else 2):
+            raise RuntimeError(f"the bench trajectory did not complete: {sup.counts}")
         res[f"{label} ({len(plan_.q)} ticks)"] = us
         for obj, attr in wrapped:
             delattr(obj, attr)  # back to the class's method
@@ -248,9 +255,9 @@ def print_node_costs(res, law_tick_us=None, title=None):
     if law_tick_us is not None:
         print(f"| law only (table above: sample + step + stats) | {law_tick_us:.1f} | | |")
     acc = res["accept_ms"]
-    print(f"\non_trajectory (accept + validate 1801 points): {', '.join(f'{a:.1f}' for a in acc)} ms")
+    print(f"\non_trajectory + the worker's check (1801 points): {', '.join(f'{a:.1f}' for a in acc)} ms")
     print("(wrapped parts are means with the wrapper's own ~0.2 us each; the publish rows are "
-          "inside the _publish rows)")
+          "inside the _command / _tracking rows)")
 
 
 def node_table(law_tick_us=None) -> None:
