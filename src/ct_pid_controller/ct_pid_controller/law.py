@@ -253,7 +253,9 @@ class TrackingStats:
             np.maximum(self._max_abs_error, np.abs(e), out=self._max_abs_error)
             self._sum_sq_error += e * e
             np.maximum(self._peak_effort, np.abs(tau), out=self._peak_effort)
-            self._saturation_count += np.asarray(saturated, dtype=bool)
+            sat = np.asarray(saturated, dtype=bool)
+            if any(sat.tolist()):  # most ticks saturate nothing: skip the int += bool add
+                self._saturation_count += sat
             return
         e = np.atleast_2d(np.asarray(e, dtype=float))
         tau = np.atleast_2d(np.asarray(tau, dtype=float))
