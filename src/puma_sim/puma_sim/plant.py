@@ -299,6 +299,7 @@ class Plant:
         # per-tick constants (the hot path works on 6-element arrays: numpy's per-call cost dominates)
         self._neg_tau_max = -self.tau_max
         self._armature_on = bool(cfg["armature"])
+        self._lag_gains = np.full(n, self._lag_gain)  # array * array: cheaper than scalar * array
         self._limit_lo = self.q_min + self._limit_tol
         self._limit_hi = self.q_max - self._limit_tol
 
@@ -479,7 +480,7 @@ class Plant:
             tau_cmd = self._queue.popleft()
         if self._saturate:  # = np.clip for finite values, without its wrapper
             tau_cmd = np.minimum(np.maximum(tau_cmd, self._neg_tau_max), self.tau_max)
-        self._tau_act = self._tau_act + self._lag_gain * (tau_cmd - self._tau_act)
+        self._tau_act = self._tau_act + self._lag_gains * (tau_cmd - self._tau_act)
         tau = self._tau_act
         q, qd = self._q, self._qd
         f = (friction_torque(qd, self._viscous, self._coulomb_pos, self._coulomb_neg, self._width)
