@@ -141,6 +141,7 @@ class Controller:
             raise ValueError(f"integral_limit must be >= 0 rad s, got {integral_limit}")
         self.integral_limit = float(integral_limit)
         self.friction = friction
+        self._friction_key = self._friction_of = self._friction_ff = None  # last feedforward, see step
         self.max_dt = float(max_dt)
         self.anti_windup = bool(anti_windup)
         self._zero = np.zeros(self.n)
@@ -176,8 +177,9 @@ class Controller:
         qd = np.asarray(qd, dtype=float)
         if q.shape != (self.n,) or qd.shape != (self.n,):
             raise ValueError(f"q and qd must have shape ({self.n},), got {q.shape}, {qd.shape}")
-        # A sum is non-finite iff a term is (or it overflows, which no joint state does).
-        if not math.isfinite(float(q.sum()) + float(qd.sum()) + float(t)):
+        # A sum is non-finite iff a term is (or it overflows, which no joint state does);
+        # builtin sum over tolist() is much cheaper than ndarray.sum on 6 values.
+        if not math.isfinite(sum(q.tolist()) + sum(qd.tolist()) + float(t)):
             raise NonFiniteStateError(
                 f"non-finite joint state (t={t}, q={q.tolist()}, qd={qd.tolist()}); holding the "
                 "last good command")
@@ -185,8 +187,11 @@ class Controller:
             if self.hold_target is None:
                 self.hold(q)
             desired = self.hold_target
-        qdes, vdes, ades = (np.asarray(x, dtype=float) for x in desired)
-        if not math.isfinite(float(qdes.sum()) + float(vdes.sum()) + float(ades.sum())):
+        qdes, vdes, ades = desired
+        qdes = np.asarray(qdes, dtype=float)
+        vdes = np.asarray(vdes, dtype=float)
+        ades = np.asarray(ades, dtype=float)
+        if not math.isfinite(sum(qdes.tolist()) + sum(vdes.tolist()) + sum(ades.tolist())):
             raise NonFiniteStateError("non-finite desired state; holding the last good command")
         dt = 0.0 if self.last_time is None else min(max(t - self.last_time, 0.0), self.max_dt)
         g = self.gains
@@ -198,15 +203,21 @@ class Controller:
         tau_raw = pin.rnea(self.model, self.data, q, qd, a)
         if self.friction is not None:
             f = self.friction
-            tau_raw = tau_raw + friction_torque(vdes, f.viscous, f.coulomb_pos, f.coulomb_neg,
-                                                f.velocity_epsilon)
-        if not math.isfinite(float(tau_raw.sum())):
+            # the feedforward depends on qd_d only: while holding (qd_d = 0 tick after tick) it is
+            # the same; the key is qd_d's bytes, so even the sign of a zero is respected
+            key = vdes.tobytes()
+            if key != self._friction_key or f is not self._friction_of:
+                self._friction_ff = friction_torque(vdes, f.viscous, f.coulomb_pos, f.coulomb_neg,
+                                                    f.velocity_epsilon)
+                self._friction_key, self._friction_of = key, f
+            tau_raw = tau_raw + self._friction_ff
+        if not math.isfinite(sum(tau_raw.tolist())):
             raise NonFiniteStateError("the law produced a non-finite torque; holding the last good command")
         saturated = np.abs(tau_raw) > self.tau_max
         tau = np.minimum(np.maximum(tau_raw, self._neg_tau_max), self.tau_max)
         if self.anti_windup:
             # Conditional integration: no integration that pushes deeper into saturation.
-            if saturated.any():
+            if any(saturated.tolist()):
                 freeze = saturated & ((e > 0.0) == (tau_raw > 0.0))
                 z = np.where(freeze, self.integral, z)
             self.integral = z
@@ -242,7 +253,9 @@ class TrackingStats:
             np.maximum(self._max_abs_error, np.abs(e), out=self._max_abs_error)
             self._sum_sq_error += e * e
             np.maximum(self._peak_effort, np.abs(tau), out=self._peak_effort)
-            self._saturation_count += np.asarray(saturated, dtype=bool)
+            sat = np.asarray(saturated, dtype=bool)
+            if any(sat.tolist()):  # most ticks saturate nothing: skip the int += bool add
+                self._saturation_count += sat
             return
         e = np.atleast_2d(np.asarray(e, dtype=float))
         tau = np.atleast_2d(np.asarray(tau, dtype=float))
