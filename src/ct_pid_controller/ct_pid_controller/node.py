@@ -58,7 +58,7 @@ from minjerk_common import names as N
 from minjerk_common.joints import JointMismatch, order, pick
 from minjerk_common.params import Param, ParameterError, ParameterSet
 from minjerk_common.spin import run
-from minjerk_common.stamps import set_ns, to_ns
+from minjerk_common.stamps import set_ns, to_ns, to_seconds
 from minjerk_interfaces.action import ExecuteTrajectory
 from minjerk_interfaces.msg import MotionSummary, TrackingError
 from minjerk_interfaces.srv import DesiredState
@@ -333,7 +333,7 @@ class CtPidControllerNode(Node):
         self._submit(gid, g.trajectory, g.kind,
                      [(t.name, t.position, t.velocity) for t in g.path_tolerance],
                      [(t.name, t.position, t.velocity) for t in g.goal_tolerance],
-                     g.goal_time_tolerance.sec + g.goal_time_tolerance.nanosec * 1e-9)
+                     to_seconds(g.goal_time_tolerance))
         result = await fut
         if result.error_code == codes.SUCCESSFUL:
             gh.succeed()

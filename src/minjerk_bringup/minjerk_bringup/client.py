@@ -9,6 +9,7 @@ import time
 import rclpy
 
 from minjerk_common import names
+from minjerk_common.stamps import to_seconds
 from minjerk_interfaces.srv import PlanMotion
 
 from . import actions
@@ -65,7 +66,7 @@ def response_dict(resp) -> dict:
         "peak_velocity": list(resp.peak_velocity), "peak_acceleration": list(resp.peak_acceleration),
         "peak_jerk": list(resp.peak_jerk), "configuration": resp.configuration,
         "joint_names": list(resp.trajectory.joint_names), "points": len(resp.trajectory.points),
-        "goal_id": resp.goal_id, "start_stamp": resp.start_stamp.sec + resp.start_stamp.nanosec * 1e-9,
+        "goal_id": resp.goal_id, "start_stamp": to_seconds(resp.start_stamp),
         "via_times": list(resp.via_times), "jerk_limits": list(resp.jerk_limits),
         "effort_limits": list(resp.effort_limits), "peak_effort": list(resp.peak_effort),
         "binding_limit": resp.binding_limit,

@@ -25,6 +25,8 @@ import pathlib
 from dataclasses import dataclass
 
 import numpy as np
+
+from puma_description.friction import friction_torque as friction_law
 import pinocchio as pin
 
 URDF_FILE = "puma560.urdf"
@@ -108,9 +110,9 @@ def _samples(tm: TorqueModel, *arrays):
 
 def coulomb(tm: TorqueModel, direction) -> np.ndarray:
     """Coulomb torque for the motion direction ``direction`` (any sign array, (..., n)):
-    ``+coulomb_pos`` where > 0, ``-coulomb_neg`` where < 0, 0 where 0."""
-    s = np.sign(direction)
-    return np.where(s > 0, tm.coulomb_pos, tm.coulomb_neg) * s
+    ``+coulomb_pos`` where > 0, ``-coulomb_neg`` where < 0, 0 where 0: the suite's one
+    friction law (puma_description.friction_torque) without its viscous part."""
+    return friction_law(direction, 0.0, tm.coulomb_pos, tm.coulomb_neg)
 
 
 def friction_torque(tm: TorqueModel, qd, direction=None) -> np.ndarray:

@@ -102,6 +102,7 @@ from std_srvs.srv import Trigger
 from minjerk_common import names
 from minjerk_common.params import Param, ParameterSet
 from minjerk_common.spin import run
+from minjerk_common.stamps import to_ns
 from minjerk_interfaces.srv import Reset
 from puma_description import load_table, urdf_path
 
@@ -332,7 +333,7 @@ class PumaSimNode(Node):
         try:
             now = time.monotonic()
             s = msg.header.stamp
-            self._after(self.stepper.command(msg.name, msg.effort, s.sec * NS + s.nanosec, now,
+            self._after(self.stepper.command(msg.name, msg.effort, to_ns(s), now,
                                              commander=msg.header.frame_id), now)
         except Exception as e:  # noqa: BLE001
             self._fault("effort_command callback", e)
