@@ -213,21 +213,35 @@ def test_cancel_mid_motion_comes_to_rest_without_saturation(arm):
     assert (t_end - t_cancel) * 1e-9 < 2.0
 
 
+def _send_stamped(c, make, kind, lead_ns=1_000_000_000, tries=4):
+    """Send ``make(stamp)`` stamped ``lead_ns`` ahead of our view of sim time; the lockstep
+    sim runs several times faster than real time and our view lags, so a goal that comes
+    back OLD_HEADER_TIMESTAMP is sent again with twice the lead. Returns (handle, stamp)."""
+    from minjerk_interfaces.action import ExecuteTrajectory
+
+    for i in range(tries):
+        t = c.now_ns + lead_ns * 2**i
+        g = c.send(make(t), kind=kind)
+        c.wait(lambda: g.feedback or g.result_future.done(), 30, "the goal's acceptance")
+        if g.feedback or g.result_future.result().result.error_code != ExecuteTrajectory.Result.OLD_HEADER_TIMESTAMP:
+            return g, t
+    raise AssertionError(f"every stamp came too late ({tries} tries)")
+
+
 def test_second_goal_mid_motion_preempts_the_first_which_hands_over(arm):
     c = arm("ideal", controller_args=["-p", "start_tolerance:=0.05"])
-    p1 = planned(Q0, Q0 + 0.3, duration=5.0)
-    # the lockstep sim runs faster than real time and our view of it lags: stamps need a margin
-    t_start = c.now_ns + 1_000_000_000
-    g1 = c.send(trajectory_msg(p1, stamp_ns=t_start), kind="min_energy")
+    p1 = planned(Q0, Q0 + 0.3, duration=10.0)
+    g1, t_start = _send_stamped(c, lambda t: trajectory_msg(p1, stamp_ns=t), "min_energy")
     c.wait(lambda: g1.result_future.done() or g1.feedback and g1.feedback[-1].trajectory_time > 0.3, 30,
            "the first motion")
     assert not g1.result_future.done(), g1.result_future.result().result.error_string
-    # the second starts 1 s from the last feedback, from the first's desired state at that time
-    t2 = c.now_ns + 1_000_000_000
-    k = int(round((t2 - t_start) * 1e-6))
-    assert k < len(p1.q) - 500, "the first motion ended before the second could start"
-    q_at = p1.q[k]
-    g2 = c.send(trajectory_msg(planned(q_at, Q0, "min_energy"), stamp_ns=t2), kind="min_energy")
+
+    def second(t2):  # from the first's desired state at its start
+        k = int(round((t2 - t_start) * 1e-6))
+        assert k < len(p1.q) - 500, "the first motion ended before the second could start"
+        return trajectory_msg(planned(p1.q[k], Q0, "min_energy"), stamp_ns=t2)
+
+    g2, t2 = _send_stamped(c, second, "min_energy")
     r1, r2 = c.result(g1).result, c.result(g2).result
     assert r1.error_code == r1.PREEMPTED and r1.summary.outcome == "preempted", (r1.error_string, r2.error_string)
     assert r2.error_code == r2.SUCCESSFUL, r2.error_string

@@ -197,8 +197,9 @@ class CtPidControllerNode(Node):
         self.last_refusal = ""
 
         self.cmd_pub = self.create_publisher(JointState, p.effort_command_topic, 10)
-        # Deep history: a recorder that falls a few hundred ticks behind must not lose any.
-        self.err_pub = self.create_publisher(TrackingError, "~/tracking_error", 1000)
+        # Deep history, 10 s of ticks: a subscriber that stalls while the lockstep loop runs several times
+        # faster than real time must not lose ticks from a reliable stream
+        self.err_pub = self.create_publisher(TrackingError, "~/tracking_error", 10000)
         latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.sum_pub = self.create_publisher(MotionSummary, "~/motion_summary", latched)
