@@ -9,7 +9,7 @@
 #   [A86] B. Armstrong, O. Khatib, J. Burdick, "The explicit dynamic model and
 #         inertial parameters of the PUMA 560 arm", ICRA 1986 (C94's basis).
 #   [T]   Values that circulate in teaching material built on Corke's model;
-#         no authoritative published source exists (see shared/notes). Stated
+#         no authoritative published source exists (docs/PAPER_NOTES.md, Section 6: the paper gives none either). Stated
 #         here as assumptions.
 #   [A]   Our assumption, no published source; the reason is stated with the value.
 #   [V]   Our change for physical validity, chosen so that it leaves the joint

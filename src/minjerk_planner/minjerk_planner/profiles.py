@@ -8,7 +8,7 @@ synchronised duration per motion, eq. 3.16 / 4.9), ``t`` has shape ``(m,)``;
 results have shape ``(..., m, n)``. Before 0 the joint is at rest at 0, after
 ``T`` at rest at ``S``.
 
-Formulas follow ../shared/paper/ERRATA.md (the OCR has sign slips in 3.10).
+Formulas follow docs/PAPER_NOTES.md (the corrected formulas: the OCR has sign slips in 3.10).
 """
 from __future__ import annotations
 

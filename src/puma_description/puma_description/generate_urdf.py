@@ -1,6 +1,6 @@
 """The PUMA 560 URDF, built from the one table (``config/puma560.yaml``).
 
-Recipe (shared/notes/puma560-model.md, "URDF from DH"): with standard DH,
+Recipe ("URDF from DH", checked against RTB's DH rne to ~1e-14): with standard DH,
 ``T(i-1, i) = Rz(q_i + offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``,
 
 * URDF ``link_i``'s frame is DH frame {i-1} rotated about its z axis by
