@@ -58,7 +58,7 @@ from minjerk_common import names as N
 from minjerk_common.joints import JointMismatch, order, pick
 from minjerk_common.params import Param, ParameterError, ParameterSet
 from minjerk_common.spin import run
-from minjerk_common.stamps import set_ns, to_ns, to_seconds
+from minjerk_common.stamps import durations_to_seconds, set_ns, to_ns, to_seconds
 from minjerk_interfaces.action import ExecuteTrajectory
 from minjerk_interfaces.msg import MotionSummary, TrackingError
 from minjerk_interfaces.srv import DesiredState
@@ -146,7 +146,7 @@ def trajectory_arrays(msg: JointTrajectory):
     """times (K,), positions (K, m), velocities, accelerations ((K, m) or empty) of a message;
     GoalRefused(INVALID_GOAL) when the points are ragged."""
     pts = msg.points
-    times = np.fromiter((p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in pts), float, len(pts))
+    times = durations_to_seconds(p.time_from_start for p in pts)
     out = []
     for f in ("positions", "velocities", "accelerations"):
         rows = [getattr(p, f) for p in pts]

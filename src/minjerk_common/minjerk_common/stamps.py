@@ -19,6 +19,15 @@ def to_seconds(stamp) -> float:
     return int(stamp.sec) + int(stamp.nanosec) * 1e-9
 
 
+def durations_to_seconds(durations) -> np.ndarray:
+    """Seconds (K,) of a sequence of Time/Duration messages (e.g. points' time_from_start),
+    ``sec + nanosec * 1e-9`` as :func:`to_seconds` gives one."""
+    durations = list(durations)
+    sec = np.fromiter((d.sec for d in durations), np.int64, len(durations))
+    nsec = np.fromiter((d.nanosec for d in durations), np.int64, len(durations))
+    return sec.astype(float) + nsec * 1e-9
+
+
 def set_ns(stamp, ns: int):
     """Fill a Time/Duration in place from integer nanoseconds (negative ones floor to
     sec < 0, nanosec in [0, 1e9), as builtin_interfaces requires); returns it."""

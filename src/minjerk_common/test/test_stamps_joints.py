@@ -3,7 +3,7 @@ import pytest
 from builtin_interfaces.msg import Duration, Time
 
 from minjerk_common.joints import JointMismatch, order, vector_by_name
-from minjerk_common.stamps import seconds_to_ns, set_ns, split_ns, to_ns
+from minjerk_common.stamps import durations_to_seconds, seconds_to_ns, set_ns, split_ns, to_ns, to_seconds
 
 
 def test_stamps_round_trip_in_integer_nanoseconds():
@@ -12,6 +12,14 @@ def test_stamps_round_trip_in_integer_nanoseconds():
     assert set_ns(Duration(), -1).nanosec == 999_999_999  # floor: sec -1 + 0.999999999 s
     sec, nsec = split_ns(seconds_to_ns([0.0, 0.01, 1.8]))
     assert sec.tolist() == [0, 0, 1] and nsec.tolist() == [0, 10_000_000, 800_000_000]
+
+
+def test_durations_to_seconds_equals_to_seconds_per_message():
+    ds = [set_ns(Duration(), ns) for ns in (0, 1, 10_000_000, 1_800_000_000, 123_456_789_012)]
+    t = durations_to_seconds(ds)
+    assert t.dtype == float and t.tolist() == [to_seconds(d) for d in ds]  # the same float, bit for bit
+    assert durations_to_seconds(d for d in ds).tolist() == t.tolist()
+    assert durations_to_seconds([]).shape == (0,)
 
 
 def test_joint_vectors_follow_names_not_positions():

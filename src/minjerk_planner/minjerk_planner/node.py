@@ -317,6 +317,18 @@ class PlanService:
         return self._after(seconds)[0]
 
     # ------------------------------------------------------------------ the service
+    def _refused(self, resp, what: str, e: Exception):
+        """The response of a request that failed: a PlanningError's reason as it is (the
+        caller's input was wrong), anything else as an internal error with its traceback logged."""
+        resp.success = False
+        if isinstance(e, PlanningError):
+            resp.message = str(e)
+            self.log.warning(f"{what} refused: {e}")
+        else:
+            resp.message = f"internal error: {type(e).__name__}: {e}"
+            self.log.error(f"{what} failed: {traceback.format_exc()}")
+        return resp
+
     async def _on_plan(self, req, resp):
         owner = self.owner
         if not (len(req.goal_joints) or len(req.goal_p) or len(req.goal_n) or len(req.goal_o) or len(req.goal_a)):
@@ -342,14 +354,8 @@ class PlanService:
                 p, traj = owner.plan_and_build(mreq, want_msg)
             else:
                 p, traj = await self._in_pool(owner.plan_and_build, mreq, want_msg)
-        except PlanningError as e:
-            resp.success, resp.message = False, str(e)
-            self.log.warning(f"plan refused: {e}")
-            return resp
         except Exception as e:  # noqa: BLE001 - a bug must not take the service down
-            resp.success, resp.message = False, f"internal error: {type(e).__name__}: {e}"
-            self.log.error(f"plan failed: {traceback.format_exc()}")
-            return resp
+            return self._refused(resp, "plan", e)
         resp.success, resp.message, resp.kind = True, p.message, p.kind
         if not req.omit_trajectory:
             resp.trajectory = traj
@@ -379,14 +385,8 @@ class PlanService:
             dt = req.sample_period or owner.params.sample_period
             p, traj = await self._in_pool(owner.parameterize_and_build, P, req.kind or MIN_ENERGY, req.duration,
                                           dt, not req.omit_trajectory)
-        except PlanningError as e:
-            resp.success, resp.message = False, str(e)
-            self.log.warning(f"time_parameterize refused: {e}")
-            return resp
         except Exception as e:  # noqa: BLE001 - a bug must not take the service down
-            resp.success, resp.message = False, f"internal error: {type(e).__name__}: {e}"
-            self.log.error(f"time_parameterize failed: {traceback.format_exc()}")
-            return resp
+            return self._refused(resp, "time_parameterize", e)
         resp.success, resp.message = True, p.message
         if not req.omit_trajectory:
             resp.trajectory = traj
