@@ -571,9 +571,26 @@ _SECTION5_CACHE_SIZE = 4
 _SECTION5_LOCK = threading.Lock()
 
 
+def prebuild_section5(table, kinds=SECTION5_KINDS) -> float:
+    """Build the NLP solvers that :func:`plan` needs for the Section 5 ``kinds`` on ``table``'s
+    arm (minimum time, each kind, and their warm-start variants), shared by every later path.
+
+    Seconds of wall time. Call it once at start-up, e.g. in a daemon thread (CasADi releases
+    the GIL while it builds); a request that arrives first waits only for the solver it needs.
+    """
+    from . import section5
+
+    unknown = [k for k in kinds if k not in SECTION5_KINDS]
+    if unknown:
+        raise PlanningError(f"unknown Section 5 kinds {unknown}; known: {', '.join(SECTION5_KINDS)}")
+    return section5.prebuild(n_joints=table.n, n_intervals=SECTION5_INTERVALS, torque=True,
+                             kinds=("min_time", *kinds))
+
+
 def _section5_problem(path, table, weights):
-    """The transcribed problem of this path and R, kept for the next request: building its
-    NLP solvers costs more than a warm solve; each problem has its own lock (one solve at a time)."""
+    """The problem of this path and R (its fit and minimum-time solution), kept for the next
+    request on the same path; the NLP solvers are shared by all paths (section5.shared_solver).
+    Each problem has its own lock (one solve at a time)."""
     from . import section5
 
     R = np.ones(table.n) if weights is None else np.asarray(weights, float)

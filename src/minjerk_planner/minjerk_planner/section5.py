@@ -19,19 +19,29 @@ Direct transcription: N intervals of equal length h = T / N, sigma''' constant
 on each (so sigma is a piecewise cubic, integrated exactly, and the triangular
 profile, the warm start, is exactly representable when N is a multiple of 4).
 Limits are imposed at the knots (with both one-sided jerks) and at the interval
-midpoints; the energy is integrated by Simpson's rule per interval. The path
-functions g', g'', g''' and the torque coefficients enter the NLP as cubic
-B-spline interpolants over ``n_path`` points of sigma; CasADi differentiates
-them and IPOPT solves. Where a joint's g' changes sign the Coulomb term of e(s)
-jumps; the interpolant spreads the jump over one grid cell, and the verification
-below (with the exact jump) covers the difference. Duration 0 = the minimum time under all these limits
+midpoints; the energy is integrated by Simpson's rule per interval.
+
+The path enters the NLP as parameters, not constants, so one NLP per structure
+(kind, N, number of joints, torque model or not, series degree, warm-start
+options) serves every path: it is built once per process (``shared_solver``;
+``prebuild`` does it ahead of the first request) and a new path costs a fit, not
+a new NLP. The path functions g', g'', g''' and the torque coefficients m, c and
+the gravity part of e are Chebyshev series in sigma, interpolated at the
+Chebyshev points of the lowest degree in ``CHEB_DEGREES`` whose error on a
+uniform check grid meets ``FIT_RTOL`` (``fit_path``), evaluated in the NLP by the
+three-term recurrence with the coefficients as parameters. A path that no degree
+fits gets its own NLP with B-spline interpolants of its functions (the per-path
+build, slower but not worse). The Coulomb term of e jumps where a joint's g'
+changes sign: it is kept out of the fit and enters as mean + half-span times a
+smooth sign of the fitted g' (width ``COULOMB_WIDTH``); the verification below
+applies the exact jump. Duration 0 = the minimum time under all these limits
 (minimise T with the same constraints); at T_min the feasible set shrinks to
 one trajectory, which is returned.
 
 Every returned trajectory is resampled on a fine grid with the true path (not
-the interpolants) and checked: limits within ``LIMIT_RTOL`` relative, sigma
+the fit) and checked: limits within ``LIMIT_RTOL`` relative, sigma
 monotone, rest at both ends. A limit overshoot between the NLP's points (or from
-the interpolants) tightens that limit in the NLP by the overshoot and re-solves
+the fit) tightens that limit in the NLP by the overshoot and re-solves
 (warm) up to ``MAX_BACKOFFS`` times; a trajectory that still fails is an error,
 never returned.
 
@@ -43,6 +53,7 @@ joint space, whose answers are known in closed form) is for tests.
 """
 from __future__ import annotations
 
+import threading
 import time as _time
 from dataclasses import dataclass, field
 
@@ -51,12 +62,21 @@ import numpy as np
 
 from . import dynamic_timing
 from .cartesian import CARTESIAN_MIN_ENERGY, CARTESIAN_MINMAX_JERK, SECTION5_KINDS  # noqa: F401
-from .dynamics import TorqueModel, inverse_dynamics, path_coefficients
+from .dynamics import TorqueModel, coulomb, inverse_dynamics, path_coefficients
 from .path import CartesianPath
 from .timing import DurationTooShort
 
 N_INTERVALS = 64
-N_PATH = 101
+N_PATH = 101            # B-spline points of the fallback (a path no Chebyshev degree fits)
+# Chebyshev degrees tried in turn for the path functions; each is one shared NLP per kind.
+CHEB_DEGREES = (24, 48, 96)
+# Fit tolerance, relative per joint: g', g'', m, c, gravity; and g''' (the path's own g'''
+# is a finite difference whose round-off is near 1e-6 of it: the check cannot resolve less).
+FIT_RTOL = 1e-6
+FIT_RTOL_G3 = 1e-5
+FIT_FLOOR = 1e-3        # a joint whose function is below this share of the largest joint's
+FIT_CHECK_POINTS = 401  # uniform sigma points where the fit is checked
+COULOMB_WIDTH = 1e-2    # smooth sign of g': width as a share of the joint's max |g'|
 LIMIT_RTOL = 1e-6       # verification tolerance on every limit, relative
 VERIFY_PER_INTERVAL = 16
 MAX_BACKOFFS = 6
@@ -163,6 +183,267 @@ def shape_trajectory(shape, T, t):
     return f0, f1 / T, f2 / T**2, f3 / T**3
 
 
+# ---------------------------------------------------------------- the path as NLP parameters
+
+
+@dataclass
+class PathFit:
+    """Chebyshev series in ``x = 2 sigma - 1`` of the path functions of one path.
+
+    ``coef`` (degree + 1, families * n): the columns are g', g'', g''' and, with a
+    torque model, m, c and the gravity part of e (``FAMILIES``), joint by joint.
+    ``error`` (families,): the largest fit error on the check grid, relative to
+    each joint's largest |value| (floored at ``FIT_FLOOR`` of the family's largest);
+    ``tolerance`` what it must meet.
+    """
+
+    degree: int
+    coef: np.ndarray
+    error: np.ndarray
+    tolerance: np.ndarray
+
+    @property
+    def ok(self) -> bool:
+        return bool(np.all(self.error <= self.tolerance))
+
+
+FAMILIES = ("g1", "g2", "g3", "m", "c", "gravity")
+
+
+def _cheb_nodes(degree):
+    """The degree + 1 Chebyshev points of the first kind, as sigma in (0, 1), and their angles."""
+    theta = np.pi * (np.arange(degree + 1) + 0.5) / (degree + 1)
+    return (1.0 + np.cos(theta)) / 2.0, theta
+
+
+def _path_families(path, tm, s):
+    """The fitted functions at ``s``: list of (m, n) arrays in ``FAMILIES`` order."""
+    g0, g1, g2, g3 = (path(s, k) for k in range(4))
+    out = [g1, g2, g3]
+    if tm is not None:
+        m, c, _, e = path_coefficients(tm, g0, g1, g2)
+        out += [m, c, e - coulomb(tm, g1)]
+    return out
+
+
+def chebyshev_basis(x, degree):
+    """T_0..T_degree at x (m,) -> (m, degree + 1), by the three-term recurrence."""
+    x = np.asarray(x, float).reshape(-1)
+    B = np.empty((x.size, degree + 1))
+    B[:, 0] = 1.0
+    if degree:
+        B[:, 1] = x
+    for k in range(2, degree + 1):
+        B[:, k] = 2.0 * x * B[:, k - 1] - B[:, k - 2]
+    return B
+
+
+def fit_path(path, tm, degree, check_s, check_values) -> PathFit:
+    """Interpolate the path functions at the Chebyshev points of ``degree`` and measure
+    the error against ``check_values`` (``_path_families`` at ``check_s``)."""
+    nodes, theta = _cheb_nodes(degree)
+    vals = np.hstack(_path_families(path, tm, nodes))                 # (K + 1, F n)
+    # Discrete Chebyshev transform: exact interpolation at the nodes.
+    basis = np.cos(np.outer(np.arange(degree + 1), theta))             # (K + 1, K + 1)
+    coef = 2.0 / (degree + 1) * basis @ vals
+    coef[0] /= 2.0
+    fitted = chebyshev_basis(2.0 * check_s - 1.0, degree) @ coef
+    nf = len(check_values)
+    err, tol = np.empty(nf), np.empty(nf)
+    for f, true in enumerate(check_values):
+        n = true.shape[1]
+        peak = np.abs(true).max(axis=0)
+        scale = np.maximum(peak, max(FIT_FLOOR * peak.max(), 1e-300))
+        err[f] = (np.abs(fitted[:, f * n:(f + 1) * n] - true).max(axis=0) / scale).max()
+        tol[f] = FIT_RTOL_G3 if FAMILIES[f] == "g3" else FIT_RTOL
+    return PathFit(degree, coef, err, tol)
+
+
+def _sx_chebyshev(S, degree, n_columns):
+    """SX: the series with parameter coefficients (degree + 1, n_columns) at points S (P, 1)."""
+    coef = ca.SX.sym("path", degree + 1, n_columns)
+    x = 2 * S - 1
+    cols = [ca.SX.ones(S.shape[0], 1), x]
+    for _ in range(2, degree + 1):
+        cols.append(2 * x * cols[-1] - cols[-2])
+    return ca.mtimes(ca.horzcat(*cols[:degree + 1]), coef), ca.vec(coef)
+
+
+def _sx_spline(S, grid, values):
+    """SX: cubic B-spline interpolants (constants of the NLP) of ``values`` (len(grid), k) at S (P, 1)."""
+    f = ca.interpolant("path", "bspline", [grid], np.ascontiguousarray(values).ravel())
+    return f.map(S.shape[0])(S.T).T
+
+
+# ---------------------------------------------------------------- the transcription
+
+# NLP solvers shared by every problem with the same structure: the path enters as
+# parameters, so a new path costs no new NLP. Keyed by _nlp_key.
+_NLP_CACHE: dict = {}
+_NLP_LOCK = threading.Lock()
+_BUILD_LOCKS: dict = {}
+
+
+def _nlp_key(kind, N, n, degree, torque, warm):
+    opts = {**IPOPT_OPTIONS, **(IPOPT_WARM if warm else {})}
+    return (kind, int(N), int(n), int(degree), bool(torque), bool(warm), tuple(sorted(opts.items())))
+
+
+def _transcribe(kind, N, n, torque, path_functions, X=ca.SX):
+    """The NLP dict of ``kind`` ("min_time" or a Section 5 kind) on N intervals.
+
+    ``path_functions(S)`` -> ((g1, g2, g3[, m, c, gravity]) each SX (P, n) at the
+    points S (P, 1), path parameter symbols (an SX column, possibly empty)).
+    Parameters: [T,] 1/v, 1/a, 1/j[, 1/tau], R[, viscous, Coulomb mean, half-span,
+    sign width], path parameters (Section5Problem._params packs them).
+    """
+    free_T = kind == "min_time"
+    T = X.sym("T")
+    sig, v, a = (X.sym(x, N + 1) for x in ("sig", "v", "a"))
+    u = X.sym("u", N)
+    iv, ia, ij, R = (X.sym(x, 1, n) for x in ("iv", "ia", "ij", "R"))
+    par = [iv, ia, ij]
+    if torque:
+        itau, visc, cmid, chalf, cwidth = (X.sym(x, 1, n) for x in ("itau", "visc", "cmid", "chalf", "cw"))
+        par.append(itau)
+    par.append(R)
+    if torque:
+        par += [visc, cmid, chalf, cwidth]
+    h = T / N
+    x = [sig, v, a, u]
+    g = [
+        sig[1:] - (sig[:-1] + h * v[:-1] + h**2 / 2 * a[:-1] + h**3 / 6 * u),
+        v[1:] - (v[:-1] + h * a[:-1] + h**2 / 2 * u),
+        a[1:] - (a[:-1] + h * u),
+    ]
+    lbg, ubg = [np.zeros(3 * N)], [np.zeros(3 * N)]
+    # Knots, then interval midpoints (exact for constant jerk): P = 2N + 1 points.
+    hm = h / 2
+    sm = sig[:-1] + hm * v[:-1] + hm**2 / 2 * a[:-1] + hm**3 / 6 * u
+    vm = v[:-1] + hm * a[:-1] + hm**2 / 2 * u
+    am = a[:-1] + hm * u
+    S, V, Ac = ca.vertcat(sig, sm), ca.vertcat(v, vm), ca.vertcat(a, am)
+    funcs, ppath = path_functions(S)
+    g1, g2, g3 = funcs[:3]
+    P = 2 * N + 1
+    rep = lambda col: ca.repmat(col, 1, n)  # noqa: E731  (P, 1) -> (P, n)
+    row = lambda r: ca.repmat(r, P, 1)      # noqa: E731  (1, n) -> (P, n)
+    Vn, An = rep(V), rep(Ac)
+    state = [g1 * Vn * row(iv), (g1 * An + g2 * Vn**2) * row(ia)]
+    if torque:
+        m, c, grav = funcs[3:]
+        # Coulomb's sign is that of g' (sigma' >= 0); a smooth sign of the fitted g' keeps
+        # the NLP differentiable; the verification applies the exact jump.
+        w = row(cwidth)
+        coul = row(cmid) + row(chalf) * g1 / ca.sqrt(g1**2 + w**2)
+        tau = m * An + c * Vn**2 + row(visc) * g1 * Vn + grav + coul
+        state.append(tau * row(itau))
+    for st in state:
+        g.append(ca.vec(st))
+        lbg.append(-np.ones(P * n))
+        ubg.append(np.ones(P * n))
+    # Jerk at the left and right end of each interval (knots k, k + 1) and at its midpoint.
+    jerk = []
+    for ii in (np.arange(N), np.arange(1, N + 1), np.arange(N + 1, P)):
+        Vi, Ai, Ui = rep(V[ii]), rep(Ac[ii]), rep(u)
+        jerk.append(g1[ii, :] * Ui + 3 * g2[ii, :] * Vi * Ai + g3[ii, :] * Vi**3)
+    jerk = ca.vertcat(*jerk)  # (3N, n): left | right | mid
+    jn = jerk * ca.repmat(ij, 3 * N, 1)
+    if kind == CARTESIAN_MIN_ENERGY:
+        e = ca.sum2(jerk**2 * ca.repmat(R, 3 * N, 1))  # (3N, 1)
+        f = ca.sum1(h / 6 * (e[:N] + e[N:2 * N] + 4 * e[2 * N:]))
+    elif kind == CARTESIAN_MINMAX_JERK:
+        z = X.sym("z")
+        wj = X.sym("w", 3 * N, n)
+        x += [ca.vec(wj), z]
+        wn = wj * ca.repmat(ij, 3 * N, 1)  # in units of the (backed-off) jerk limit
+        g += [ca.vec(wn - jn), ca.vec(wn + jn), ca.sum2(wj) - z]
+        lbg += [np.zeros(2 * 3 * N * n), np.full(3 * N, -np.inf)]
+        ubg += [np.full(2 * 3 * N * n, np.inf), np.zeros(3 * N)]
+        f = z
+    else:
+        f = T
+    if kind != CARTESIAN_MINMAX_JERK:  # minmax: |jerk| <= w <= j_max instead (fewer rows)
+        g.append(ca.vec(jn))
+        lbg.append(-np.ones(3 * N * n))
+        ubg.append(np.ones(3 * N * n))
+    if free_T:
+        x = [T] + x
+    else:
+        par = [T] + par
+    p = ca.vertcat(*[ca.vec(q) for q in par], ppath)
+    nlp = {"x": ca.vertcat(*x), "p": p, "f": f, "g": ca.vertcat(*g)}
+    return nlp, np.concatenate(lbg), np.concatenate(ubg)
+
+
+def _new_solver(kind, N, n, torque, warm, path_functions, name, like=None):
+    """A :class:`_Solver`; ``like``, one of the same NLP with other IPOPT
+    options, lends its NLP and its derivative functions (the costly part of a build)."""
+    opts = {**IPOPT_OPTIONS, **(IPOPT_WARM if warm else {})}
+    if like is not None:
+        nlp, lbg, ubg, solver = like.nlp, like.lbg, like.ubg, like.solver
+        opts.update(grad_f=solver.get_function("nlp_grad_f"), jac_g=solver.get_function("nlp_jac_g"),
+                    hess_lag=solver.get_function("nlp_hess_l"))
+    else:
+        nlp, lbg, ubg = _transcribe(kind, N, n, torque, path_functions)
+    return _Solver(ca.nlpsol(name, "ipopt", nlp, opts), lbg, ubg, nlp)
+
+
+@dataclass
+class _Solver:
+    """An IPOPT solver with its row bounds; ``lock``: one call (and its stats) at a time."""
+
+    solver: ca.Function
+    lbg: np.ndarray
+    ubg: np.ndarray
+    nlp: dict
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+def shared_solver(kind, n_intervals, n_joints, degree, torque, warm=False):
+    """The process-wide solver of this structure (built on first use, then reused for
+    every path), a :class:`_Solver`. Thread-safe; one build per key."""
+    key = _nlp_key(kind, n_intervals, n_joints, degree, torque, warm)
+    with _NLP_LOCK:
+        if key in _NLP_CACHE:
+            return _NLP_CACHE[key]
+        lock = _BUILD_LOCKS.setdefault(key, threading.Lock())
+    with lock:  # a second caller waits for the first build instead of repeating it
+        with _NLP_LOCK:
+            if key in _NLP_CACHE:
+                return _NLP_CACHE[key]
+        nf = len(FAMILIES) if torque else 3
+
+        def cheb(S):
+            F, coef = _sx_chebyshev(S, degree, nf * n_joints)
+            return [F[:, k * n_joints:(k + 1) * n_joints] for k in range(nf)], coef
+
+        like = shared_solver(kind, n_intervals, n_joints, degree, torque, False) if warm else None
+        built = _new_solver(kind, n_intervals, n_joints, torque, warm, cheb,
+                            f"section5_{kind}_N{n_intervals}_K{degree}{'_warm' if warm else ''}", like)
+        with _NLP_LOCK:
+            _NLP_CACHE[key] = built
+        return built
+
+
+SOLVER_KINDS = SECTION5_KINDS + ("min_time",)
+
+
+def prebuild(n_joints=6, n_intervals=N_INTERVALS, torque=True, kinds=SOLVER_KINDS, warm=(False, True),
+             degree=None):
+    """Build the shared NLP solvers now (e.g. at a planner's start-up, in a thread) so that
+    the first request of the process does not pay for them. ``degree`` defaults to the
+    first of ``CHEB_DEGREES`` (the one almost every path fits). Returns the seconds spent."""
+    t0 = _time.perf_counter()
+    degree = CHEB_DEGREES[0] if degree is None else int(degree)
+    for kind in kinds:
+        if kind not in SOLVER_KINDS:
+            raise ValueError(f"unknown solver kind {kind!r}; known: {', '.join(SOLVER_KINDS)}")
+        for w in warm:
+            shared_solver(kind, n_intervals, n_joints, degree, torque, w)
+    return _time.perf_counter() - t0
+
+
 # ---------------------------------------------------------------- the problem
 
 
@@ -179,10 +460,14 @@ class Section5Problem:
 
     ``table`` gives v_max, a_max, j_max and the joint limits; ``tm`` the torque
     model (None: no torque limits); ``R`` the energy weights (n,), default ones.
+    The path is fitted by Chebyshev series (the lowest of ``degrees``, default
+    ``CHEB_DEGREES``, that meets ``FIT_RTOL``) and enters the shared NLP as
+    parameters; a path that no degree fits gets its own NLP with B-spline
+    interpolants on ``n_path`` points (``fit`` is then None).
     """
 
     def __init__(self, path, table, tm: TorqueModel | None = None, n_intervals: int = N_INTERVALS,
-                 R=None, n_path: int = N_PATH):
+                 R=None, n_path: int = N_PATH, degrees=None):
         if n_intervals < 4 or n_intervals % 4:
             raise ValueError(f"n_intervals must be a positive multiple of 4 (the triangular warm start "
                              f"switches at T/4, 3T/4), got {n_intervals}")
@@ -193,15 +478,24 @@ class Section5Problem:
             raise ValueError(f"R must be {n} finite weights >= 0 (the diagonal), got {R}")
         self.lim = _Limits(np.asarray(table.v_max, float), np.asarray(table.a_max, float),
                            np.asarray(table.j_max, float), None if tm is None else np.asarray(tm.tau_max, float))
-        self._check_path(n_path)
-        self._build_functions(n_path)
+        self._n_state = (3 if tm is not None else 2) * n
+        self.n_path = int(n_path)
+        check_s, check_values = self._check_path()
+        self.fit, self.fit_tried = None, []
+        for degree in (CHEB_DEGREES if degrees is None else degrees):
+            fit = fit_path(path, tm, degree, check_s, check_values)
+            self.fit_tried.append(fit)
+            if fit.ok:
+                self.fit = fit
+                break
+        self._path_par = self._fixed_params(check_values[0])
         self._solvers = {}
         self._t_min = None
 
     # -- set-up
 
-    def _check_path(self, n_path):
-        s = np.linspace(0.0, 1.0, 4 * n_path + 1)
+    def _check_path(self):
+        s = np.linspace(0.0, 1.0, FIT_CHECK_POINTS)
         q = self.path(s, 0)
         if q.shape != (s.size, self.n) or not np.all(np.isfinite(q)):
             raise ValueError(f"path(s, 0) must return finite (N, {self.n}) joint angles, got {q.shape}")
@@ -210,108 +504,53 @@ class Section5Problem:
             k, j = np.argwhere(out)[0]
             raise ValueError(f"the path leaves joint {j + 1}'s position limits at sigma = {s[k]:.4f} "
                              f"({np.rad2deg(q[k, j]):.2f} deg): no timing can fix that")
+        values = _path_families(self.path, self.tm, s)
         if self.tm is not None:
-            e = path_coefficients(self.tm, q, self.path(s, 1), self.path(s, 2))[3]
+            e = values[5] + coulomb(self.tm, values[0])
             bad = np.abs(e) >= self.lim.tau
             if bad.any():
                 k, j = np.argwhere(bad)[0]
                 raise ValueError(f"joint {j + 1} needs {abs(e[k, j]):.4g} N m > tau_max {self.lim.tau[j]:.4g} "
                                  f"for gravity and Coulomb friction at rest at sigma = {s[k]:.4f}")
+        return s, values
 
-    def _build_functions(self, n_path):
-        n = self.n
-        grid = np.linspace(0.0, 1.0, n_path)
-        g1, g2, g3 = (self.path(grid, k) for k in (1, 2, 3))
-
-        def interp(name, vals):
-            return ca.interpolant(name, "bspline", [grid], np.ascontiguousarray(vals).ravel())
-
-        G1, G2, G3 = interp("g1", g1), interp("g2", g2), interp("g3", g3)
-        s, v, a, u = (ca.MX.sym(x) for x in "svau")
-        lim = self.lim
-        qd = G1(s) * v
-        qdd = G1(s) * a + G2(s) * v**2
-        qddd = G1(s) * u + 3 * G2(s) * v * a + G3(s) * v**3
-        outs = [qd / lim.v, qdd / lim.a]
+    def _fixed_params(self, g1):
+        """The parameters that do not change with T or the back-off: R, friction, the path."""
+        par = [self.R]
         if self.tm is not None:
-            mm, cc, dd, ee = path_coefficients(self.tm, self.path(grid, 0), g1, g2)
-            M, C, D, E = (interp(k, x) for k, x in zip("mcde", (mm, cc, dd, ee)))
-            outs.append((M(s) * a + C(s) * v**2 + D(s) * v + E(s)) / lim.tau)
-        # Normalised by the limits: each entry must lie in [-1, 1] (times the back-off).
-        # Expanded to SX per point (faster to evaluate and differentiate than MX), then
-        # mapped over the points in the NLP.
-        self._F_state = ca.Function("state", [s, v, a], [ca.vertcat(*outs)]).expand()
-        self._F_jerk = ca.Function("jerk", [s, v, a, u], [qddd]).expand()
-        self._n_state = len(outs) * n
+            tm = self.tm
+            # Coulomb as mean + half-span * sign(g'); the smooth sign's width per joint.
+            width = COULOMB_WIDTH * np.abs(g1).max(axis=0) + 1e-12
+            par += [tm.viscous, (tm.coulomb_pos - tm.coulomb_neg) / 2, (tm.coulomb_pos + tm.coulomb_neg) / 2, width]
+        if self.fit is not None:
+            par.append(self.fit.coef.ravel(order="F"))
+        return np.concatenate(par)
 
-    def _build(self, kind, warm):
-        """NLP for ``kind`` (a Section 5 kind, or "min_time"), T a parameter unless min_time."""
-        N, n = self.N, self.n
-        free_T = kind == "min_time"
-        T = ca.MX.sym("T")
-        sig, v, a = (ca.MX.sym(x, 1, N + 1) for x in ("sig", "v", "a"))
-        u = ca.MX.sym("u", 1, N)
-        scale = ca.MX.sym("scale", self._n_state + n)  # back-off per limit entry
-        h = T / N
-        x = [sig, v, a, u]
-        g = [
-            sig[1:] - (sig[:-1] + h * v[:-1] + h**2 / 2 * a[:-1] + h**3 / 6 * u),
-            v[1:] - (v[:-1] + h * a[:-1] + h**2 / 2 * u),
-            a[1:] - (a[:-1] + h * u),
-        ]
-        lbg, ubg = [0.0] * (3 * N), [0.0] * (3 * N)
-        # Midpoint states (exact for constant jerk).
-        hm = h / 2
-        sm = sig[:-1] + hm * v[:-1] + hm**2 / 2 * a[:-1] + hm**3 / 6 * u
-        vm = v[:-1] + hm * a[:-1] + hm**2 / 2 * u
-        am = a[:-1] + hm * u
-        ss, vs, as_ = ca.horzcat(sig, sm), ca.horzcat(v, vm), ca.horzcat(a, am)
-        state = self._F_state.map(2 * N + 1)(ss, vs, as_)          # (n_state, 2N+1)
-        sc_state = ca.repmat(scale[:self._n_state], 1, 2 * N + 1)
-        g.append(ca.vec(state / sc_state).T)
-        m_state = self._n_state * (2 * N + 1)
-        lbg += [-1.0] * m_state
-        ubg += [1.0] * m_state
-        # Jerk at the left and right end of each interval and at its midpoint.
-        js = ca.horzcat(sig[:-1], sig[1:], sm)
-        jv = ca.horzcat(v[:-1], v[1:], vm)
-        ja = ca.horzcat(a[:-1], a[1:], am)
-        ju = ca.horzcat(u, u, u)
-        jerk = self._F_jerk.map(3 * N)(js, jv, ja, ju)             # (n, 3N)
-        jlim = ca.repmat(ca.DM(self.lim.j) * scale[self._n_state:], 1, 3 * N)
-        if kind != CARTESIAN_MINMAX_JERK:  # minmax: |jerk| <= w <= j_max instead (fewer rows)
-            g.append(ca.vec(jerk / jlim).T)
-            lbg += [-1.0] * (n * 3 * N)
-            ubg += [1.0] * (n * 3 * N)
-        if kind == CARTESIAN_MIN_ENERGY:
-            R = ca.DM(self.R)
-            e = ca.sum1(jerk**2 * ca.repmat(R, 1, 3 * N))  # (1, 3N): left | right | mid
-            f = ca.sum2(h / 6 * (e[:N] + e[N:2 * N] + 4 * e[2 * N:]))
-        elif kind == CARTESIAN_MINMAX_JERK:
-            z = ca.MX.sym("z")
-            w = ca.MX.sym("w", n, 3 * N)
-            x += [ca.vec(w).T, z]
-            wn = w / jlim  # in units of the (backed-off) jerk limit
-            g += [ca.vec(wn - jerk / jlim).T, ca.vec(wn + jerk / jlim).T, ca.sum1(w) - z]
-            lbg += [0.0] * (2 * n * 3 * N) + [-np.inf] * (3 * N)
-            ubg += [np.inf] * (2 * n * 3 * N) + [0.0] * (3 * N)
-            f = z
-        else:
-            f = T
-        if free_T:
-            x = [T] + x
-            p = scale
-        else:
-            p = ca.vertcat(T, scale)
-        nlp = {"x": ca.horzcat(*x).T, "p": p, "f": f, "g": ca.horzcat(*g).T}
-        opts = {**IPOPT_OPTIONS, **(IPOPT_WARM if warm else {})}
-        solver = ca.nlpsol(f"section5_{kind}", "ipopt", nlp, opts)
-        return solver, np.array(lbg), np.array(ubg)
+    def _spline_functions(self):
+        grid = np.linspace(0.0, 1.0, self.n_path)
+        vals = _path_families(self.path, self.tm, grid)
+
+        def functions(S):
+            return [_sx_spline(S, grid, v) for v in vals], ca.SX(0, 1)
+
+        return functions
 
     def _solver(self, kind, warm=False):
-        if (kind, warm) not in self._solvers:
-            self._solvers[kind, warm] = self._build(kind, warm)
+        if self.fit is not None:
+            return shared_solver(kind, self.N, self.n, self.fit.degree, self.tm is not None, warm)
+        if (kind, warm) not in self._solvers:  # this path's own NLP (no degree fits it)
+            like = self._solver(kind, False) if warm else None
+            self._solvers[kind, warm] = _new_solver(kind, self.N, self.n, self.tm is not None, warm,
+                                                    self._spline_functions(), f"section5_{kind}_spline", like)
         return self._solvers[kind, warm]
+
+    def _params(self, kind, T, scale):
+        lim, ns, n = self.lim, self._n_state, self.n
+        inv = [1 / (lim.v * scale[:n]), 1 / (lim.a * scale[n:2 * n]), 1 / (lim.j * scale[ns:])]
+        if self.tm is not None:
+            inv.append(1 / (lim.tau * scale[2 * n:3 * n]))
+        head = [] if kind == "min_time" else [[T]]
+        return np.concatenate(head + inv + [self._path_par])
 
     # -- variables
 
@@ -330,7 +569,7 @@ class Section5Problem:
         if kind == CARTESIAN_MINMAX_JERK:
             # |jerk_i| <= w_i <= j_max_i (backed off): the jerk limit as a bound, not a row.
             lbx += [np.zeros(n * 3 * N), [0.0]]
-            ubx += [np.tile(self.lim.j * scale[self._n_state:], 3 * N), [inf]]
+            ubx += [np.repeat(self.lim.j * scale[self._n_state:], 3 * N), [inf]]  # w is (3N, n), by joint
         if kind == "min_time":
             lbx, ubx = [[1e-3]] + lbx, [[1e3]] + ubx
         return np.concatenate(lbx), np.concatenate(ubx)
@@ -349,18 +588,14 @@ class Section5Problem:
             v, a = v * r, a * r**2
             u = traj.path_parameter((tk[:-1] + tk[1:]) / 2 * r)[3] * r**3
         x = [s, v, a, u]
-        if kind == CARTESIAN_MINMAX_JERK:
-            jv = [self._jerk_values(s[:-1], v[:-1], a[:-1], u), self._jerk_values(s[1:], v[1:], a[1:], u)]
+        if kind == CARTESIAN_MINMAX_JERK:  # |jerk| at left | right | mid of each interval, true path
             sm, vm, am, _ = _advance(s[:-1], v[:-1], a[:-1], u, T / N / 2)
-            jv.append(self._jerk_values(sm, vm, am, u))
-            w = np.abs(np.concatenate(jv, axis=1))  # (n, 3N)
-            x += [w.ravel(order="F"), [w.sum(axis=0).max()]]
+            pts = [np.concatenate(z) for z in ((s[:-1], s[1:], sm), (v[:-1], v[1:], vm), (a[:-1], a[1:], am))]
+            w = np.abs(joint_samples(self.path, *pts, np.tile(u, 3))[3])  # (3N, n)
+            x += [w.ravel(order="F"), [w.sum(axis=1).max()]]
         if kind == "min_time":
             x = [[T]] + x
         return np.concatenate([np.ravel(xx) for xx in x])
-
-    def _jerk_values(self, s, v, a, u):
-        return np.asarray(self._F_jerk.map(s.size)(s[None], v[None], a[None], u[None]))
 
     def _unpack(self, kind, x, T):
         N = self.N
@@ -376,19 +611,21 @@ class Section5Problem:
     def _run(self, kind, T, warm, scale):
         # Multipliers carry over only from a solve of the same NLP (same kind).
         hot = warm is not None and warm.ipopt.get("kind") == kind and warm.jerk.size == self.N
-        solver, lbg, ubg = self._solver(kind, hot)
+        entry = self._solver(kind, hot)
+        solver, lbg, ubg = entry.solver, entry.lbg, entry.ubg
         lbx, ubx = self._bounds(kind, scale)
         if kind == "min_time" and warm is not None:
             T = warm.duration  # T is a variable: start from the previous one
         x0 = self._initial(kind, T, warm)
-        p = scale if kind == "min_time" else np.concatenate([[T], scale])
+        p = self._params(kind, T, scale)
         args = dict(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=p)
         if hot:
             args.update(lam_x0=warm.ipopt["lam_x"], lam_g0=warm.ipopt["lam_g"])
-        t0 = _time.perf_counter()
-        sol = solver(**args)
-        elapsed = _time.perf_counter() - t0
-        st = solver.stats()
+        with entry.lock:  # shared by every problem of this structure
+            t0 = _time.perf_counter()
+            sol = solver(**args)
+            elapsed = _time.perf_counter() - t0
+            st = solver.stats()
         return sol, st["return_status"], int(st.get("iter_count", 0)), elapsed
 
     def _solve_verified(self, kind, T, warm):

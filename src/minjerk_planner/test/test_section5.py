@@ -241,3 +241,51 @@ def test_energy_weights_shift_the_optimum(line, line_problem, line_solutions):
     t = heavy.fine_times(traj)
     j6 = lambda tr: np.trapezoid(line_problem.samples(tr, t)[3][:, 5] ** 2, t)  # noqa: E731
     assert j6(traj) < j6(line_solutions[ENERGY])
+
+
+# ---------------------------------------------------------------- the path as NLP parameters
+
+
+def test_one_nlp_serves_every_path(line, tm, line_problem):
+    # A second path (another line) gets the first path's solver objects: no new NLP per path.
+    T0 = kin.pose_from_pnoa((0.1, 0.45, 0.1), N, O, A)
+    T1 = kin.pose_from_pnoa((0.35, 0.35, -0.15), N, O, A)
+    q0, _ = kin.ikine(T0, TABLE, CONF)
+    other = s5.Section5Problem(CartesianPath(T0, T1, q0, TABLE, CONF), TABLE, tm, n_intervals=32)
+    assert other.fit is not None and line_problem.fit is not None
+    for kind in s5.SOLVER_KINDS:
+        assert other._solver(kind) is line_problem._solver(kind)
+    best = other.minimum_time()
+    check_verified(other, best)
+    assert best.duration != pytest.approx(line_problem.minimum_time().duration, rel=1e-3)
+
+
+def test_the_fit_is_checked_and_a_poor_one_refused(line, tm, line_problem):
+    fit = line_problem.fit
+    assert fit.ok and fit.degree == line_problem.fit_tried[-1].degree
+    # The fit reproduces the true path functions between the Chebyshev points.
+    s = np.linspace(0.0, 1.0, 333)
+    true = s5._path_families(line, tm, s)
+    vals = s5.chebyshev_basis(2 * s - 1, fit.degree) @ fit.coef
+    n = TABLE.n
+    for f, t in enumerate(true):
+        scale = np.maximum(np.abs(t).max(0), s5.FIT_FLOOR * np.abs(t).max())
+        assert (np.abs(vals[:, f * n:(f + 1) * n] - t).max(0) / scale).max() <= fit.tolerance[f]
+    # Degree 6 cannot follow this path to FIT_RTOL: detected, and the problem falls back
+    # to its own B-spline NLP, whose minimum time agrees with the shared NLP's.
+    poor = s5.Section5Problem(line, TABLE, tm, n_intervals=32, degrees=(6,))
+    assert poor.fit is None and not poor.fit_tried[0].ok
+    assert poor.fit_tried[0].error.max() > 100 * s5.FIT_RTOL
+    best = poor.minimum_time()
+    check_verified(poor, best)
+    assert best.duration == pytest.approx(line_problem.minimum_time().duration, rel=1e-5)
+
+
+def test_prebuild_builds_what_solve_uses(joint_problems):
+    prob = joint_problems[16]
+    took = s5.prebuild(n_joints=6, n_intervals=16, torque=False, degree=prob.fit.degree)
+    assert took >= 0.0
+    key = s5._nlp_key(ENERGY, 16, 6, prob.fit.degree, False, True)
+    assert key in s5._NLP_CACHE and prob._solver(ENERGY, True) is s5._NLP_CACHE[key]
+    with pytest.raises(ValueError, match="unknown solver kind"):
+        s5.prebuild(kinds=("cartesian_triangular",))
