@@ -10,6 +10,8 @@ Prints markdown tables (goals: issue 11, bench/README.md):
    table's velocity, acceleration, jerk and torque limits, against TOPP-RA's
    time-optimal parameterisation on the same path (velocity, acceleration and torque
    limits; TOPP-RA has no jerk limit) in the same run; goal <= 20x TOPP-RA.
+3. The first Section 5 ``planning.plan()`` request of a fresh process, with and
+   without ``planning.prebuild_section5`` first.
 
 Run:  source scripts/env.sh && python bench/bench_section5.py
 """
@@ -17,6 +19,8 @@ from __future__ import annotations
 
 import argparse
 import platform
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -91,8 +95,8 @@ def bench_section5(table, tm, T0, T1, q0, grids, toppra_grid, repeats):
           f"{np.round(top_jerk, 0).tolist()} rad/s^3 against j_max {table.j_max.tolist()}; "
           f"**{fmt_t(t_top)}** per solve (median). Triangular T_min under all limits "
           f"(dynamic_timing.path_t_min): {tri.t_min:.4f} s ({tri.limit} of {table.joint_names[tri.joint]}).\n")
-    print("- *cold*: a new `Section5Problem` (path samples, interpolants, NLP graph, IPOPT set-up) and "
-          "`solve()` from the triangular warm start;")
+    print("- *cold*: a new path and a new `Section5Problem` on it (path samples, Chebyshev fit and its check; "
+          "the process-wide NLP is already built, see below) and `solve()` from the triangular profile;")
     print("- *IPOPT cold*: IPOPT's own time in that solve (from the triangular profile);")
     print(f"- *warm*: `solve(kind, {T_PAPER}, warm=...)` on a built problem from the solution at "
           f"T = {T_NEIGHBOUR} s (primal and multipliers), wall time of the call;")
@@ -101,17 +105,22 @@ def bench_section5(table, tm, T0, T1, q0, grids, toppra_grid, repeats):
     print("| N | kind | T [s] | cost | IPOPT iters (cold / warm) | cold | IPOPT cold | warm | "
           "cold / TOPP-RA | warm / TOPP-RA |")
     print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    builds = {}
     for n in grids:
+        # The process-wide NLPs (one per kind and structure, shared by every path): built once.
+        t0 = time.perf_counter()
+        s5.prebuild(n_joints=table.n, n_intervals=n, torque=True)
+        builds[n] = time.perf_counter() - t0
         for kind in s5.SECTION5_KINDS:
             colds, ipopts = [], []
             for _ in range(repeats):
+                fresh = s5.CartesianLinePath(T0, T1, q0, table, CONF)  # a new path: no cached evaluations
                 t0 = time.perf_counter()
-                prob = s5.Section5Problem(path, table, tm, n_intervals=n)
+                prob = s5.Section5Problem(fresh, table, tm, n_intervals=n)
                 traj = prob.solve(kind, T_PAPER)
                 colds.append(time.perf_counter() - t0)
                 ipopts.append(traj.solve_time)
             near = prob.solve(kind, T_NEIGHBOUR)
-            prob.solve(kind, T_PAPER, warm=near)  # builds the warm-start solver once
             warms, wit = [], 0
             for _ in range(repeats):
                 t0 = time.perf_counter()
@@ -123,17 +132,59 @@ def bench_section5(table, tm, T0, T1, q0, grids, toppra_grid, repeats):
                   f"{fmt_t(i)} | {fmt_t(wm)} | {c / t_top:.0f}x | {wm / t_top:.0f}x |")
         colds = []
         for _ in range(repeats):
+            fresh = s5.CartesianLinePath(T0, T1, q0, table, CONF)
             t0 = time.perf_counter()
-            prob = s5.Section5Problem(path, table, tm, n_intervals=n)
+            prob = s5.Section5Problem(fresh, table, tm, n_intervals=n)
             best = prob.solve(s5.CARTESIAN_MIN_ENERGY, 0.0)
             colds.append(time.perf_counter() - t0)
         c = np.median(colds)
         print(f"| {n} | minimum time (duration 0) | {best.duration:.4f} | — | {best.iterations} "
               f"({best.backoffs} back-off) / — | {fmt_t(c)} | {fmt_t(best.solve_time)} | — | "
               f"{c / t_top:.0f}x | — |")
+    print("\nNLP build, once per process (`section5.prebuild`: minimum time and both kinds, cold and "
+          "warm-start solvers): " + ", ".join(f"N = {n}: {fmt_t(b)}" for n, b in builds.items()) + ".")
     print(f"\nOrdering on this line: TOPP-RA {top.duration:.4f} s <= Section 5 minimum "
           f"{best.duration:.4f} s (N = {grids[-1]}) <= triangular {tri.t_min:.4f} s. "
           "Goal (issue 11): <= 20x TOPP-RA's time.\n")
+
+
+# A planner's first Section 5 request: a fresh interpreter, imports not counted.
+FIRST_REQUEST = """
+import sys, time
+if sys.argv[4]:
+    sys.path.insert(0, sys.argv[4])
+import numpy as np
+from minjerk_planner import planning
+from puma_description import load_table
+table = load_table()
+kind, mode, q0 = sys.argv[1], sys.argv[2], np.array([float(x) for x in sys.argv[3].split(",")])
+pre = 0.0
+if mode == "prebuild":
+    t0 = time.perf_counter()
+    pre = planning.prebuild_section5(table, kinds=(kind,))
+req = planning.MotionRequest(start_joints=q0, goal_pose=((0.4, 0.4, -0.2), (0, 0, -1), (-1, 0, 0), (0, 1, 0)),
+                             kind=kind, sample_period=0.01, duration=0.0)
+t0 = time.perf_counter()
+p = planning.plan(req, table)
+print(time.perf_counter() - t0, pre, p.duration)
+"""
+
+
+def bench_first_request(q0, package_root, modes):
+    print("### 3. The first Section 5 request of a process (`planning.plan`, duration 0, N = "
+          "planning.SECTION5_INTERVALS)\n")
+    print("A fresh interpreter per row; imports and the table not counted. *prebuild*: "
+          "`planning.prebuild_section5(table, kinds=(kind,))` first (what a planner would run at start-up), "
+          "then the request.\n")
+    print("| kind | mode | prebuild | first plan() | T |")
+    print("|---|---|---:|---:|---:|")
+    for kind in s5.SECTION5_KINDS:
+        for mode in modes:
+            out = subprocess.run([sys.executable, "-c", FIRST_REQUEST, kind, mode, ",".join(repr(float(x)) for x in q0),
+                                  package_root or ""], capture_output=True, text=True, check=True)
+            t_plan, pre, T = (float(x) for x in out.stdout.split())
+            print(f"| `{kind}` | {mode} | {fmt_t(pre) if mode == 'prebuild' else '—'} | {fmt_t(t_plan)} | {T:.4f} |")
+    print()
 
 
 def main():
@@ -142,6 +193,10 @@ def main():
     ap.add_argument("--t-min-repeats", type=int, default=200, help="repeats per dynamic T_min case")
     ap.add_argument("--grids", type=int, nargs="+", default=[32, 64], help="Section 5 intervals N")
     ap.add_argument("--toppra-grid", type=int, default=101, help="TOPP-RA grid points")
+    ap.add_argument("--first-request", nargs="*", default=["plain", "prebuild"], choices=["plain", "prebuild"],
+                    help="first-request modes to measure (none: skip)")
+    ap.add_argument("--package-root", default="", help="measure the first request with the minjerk_planner "
+                    "under this directory (e.g. another checkout's src/minjerk_planner) instead of the installed one")
     args = ap.parse_args()
     table = load_table()
     tm = build_torque_model(table)
@@ -153,6 +208,8 @@ def main():
           f"pinocchio {pin.__version__}, casadi {s5.ca.__version__})\n")
     bench_dynamic_t_min(table, tm, q0, qf, args.t_min_repeats)
     bench_section5(table, tm, T0, T1, q0, args.grids, args.toppra_grid, args.repeats)
+    if args.first_request:
+        bench_first_request(q0, args.package_root, args.first_request)
 
 
 if __name__ == "__main__":
