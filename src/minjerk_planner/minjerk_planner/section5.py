@@ -82,12 +82,19 @@ VERIFY_PER_INTERVAL = 16
 MAX_BACKOFFS = 6
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                  "ipopt.max_iter": 3000, "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8,
-                 "ipopt.constr_viol_tol": 1e-10, "expand": True}
+                 "ipopt.constr_viol_tol": 1e-10, "expand": True,
+                 # MUMPS's permuting scaling buys nothing on these well-scaled KKT systems but time.
+                 "ipopt.mumps_permuting_scaling": 0}
+# Per NLP kind: minimum time's objective T is O(1) against thousands of barrier terms;
+# scaled up, the central path at IPOPT's first barrier parameters lies nearer the optimum.
+IPOPT_KIND = {"min_time": {"ipopt.obj_scaling_factor": 100.0}}
 # A warm start from a neighbouring solution (primal and multipliers): start near the
 # central path instead of IPOPT's default mu = 0.1.
 IPOPT_WARM = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
               "ipopt.warm_start_bound_push": 1e-8, "ipopt.warm_start_mult_bound_push": 1e-8,
               "ipopt.warm_start_slack_bound_push": 1e-8}
+# minmax: the initial |jerk| slacks sit this share of j_max above |jerk| (below j_max).
+W_MARGIN = 0.1
 _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 _INFEASIBLE = ("Infeasible_Problem_Detected",)
 
@@ -284,8 +291,12 @@ _NLP_LOCK = threading.Lock()
 _BUILD_LOCKS: dict = {}
 
 
+def _options(kind, warm):
+    return {**IPOPT_OPTIONS, **IPOPT_KIND.get(kind, {}), **(IPOPT_WARM if warm else {})}
+
+
 def _nlp_key(kind, N, n, degree, torque, warm):
-    opts = {**IPOPT_OPTIONS, **(IPOPT_WARM if warm else {})}
+    opts = _options(kind, warm)
     return (kind, int(N), int(n), int(degree), bool(torque), bool(warm), tuple(sorted(opts.items())))
 
 
@@ -379,7 +390,7 @@ def _transcribe(kind, N, n, torque, path_functions, X=ca.SX):
 def _new_solver(kind, N, n, torque, warm, path_functions, name, like=None):
     """A :class:`_Solver`; ``like``, one of the same NLP with other IPOPT
     options, lends its NLP and its derivative functions (the costly part of a build)."""
-    opts = {**IPOPT_OPTIONS, **(IPOPT_WARM if warm else {})}
+    opts = _options(kind, warm)
     if like is not None:
         nlp, lbg, ubg, solver = like.nlp, like.lbg, like.ubg, like.solver
         opts.update(grad_f=solver.get_function("nlp_grad_f"), jac_g=solver.get_function("nlp_jac_g"),
@@ -592,6 +603,8 @@ class Section5Problem:
             sm, vm, am, _ = _advance(s[:-1], v[:-1], a[:-1], u, T / N / 2)
             pts = [np.concatenate(z) for z in ((s[:-1], s[1:], sm), (v[:-1], v[1:], vm), (a[:-1], a[1:], am))]
             w = np.abs(joint_samples(self.path, *pts, np.tile(u, 3))[3])  # (3N, n)
+            # Start the slacks inside |jerk| <= w <= j_max, not on the rows (fewer iterations).
+            w = np.maximum(w, np.minimum(w + W_MARGIN * self.lim.j, (1 - W_MARGIN) * self.lim.j))
             x += [w.ravel(order="F"), [w.sum(axis=1).max()]]
         if kind == "min_time":
             x = [[T]] + x
