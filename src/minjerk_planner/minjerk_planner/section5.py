@@ -603,9 +603,15 @@ class Section5Problem:
             sm, vm, am, _ = _advance(s[:-1], v[:-1], a[:-1], u, T / N / 2)
             pts = [np.concatenate(z) for z in ((s[:-1], s[1:], sm), (v[:-1], v[1:], vm), (a[:-1], a[1:], am))]
             w = np.abs(joint_samples(self.path, *pts, np.tile(u, 3))[3])  # (3N, n)
-            # Start the slacks inside |jerk| <= w <= j_max, not on the rows (fewer iterations).
-            w = np.maximum(w, np.minimum(w + W_MARGIN * self.lim.j, (1 - W_MARGIN) * self.lim.j))
-            x += [w.ravel(order="F"), [w.sum(axis=1).max()]]
+            if traj is None:  # from the triangular profile: start the slacks inside |jerk| <= w <= j_max
+                w = np.maximum(w, np.minimum(w + W_MARGIN * self.lim.j, (1 - W_MARGIN) * self.lim.j))
+            w, z = w.ravel(order="F"), w.sum(axis=1).max()
+            if traj is not None and traj.ipopt.get("kind") == kind and traj.jerk.size == N:
+                # The neighbour's own slacks, time-scaled like its jerks (they match its multipliers).
+                w_old = traj.ipopt["x"][4 * N + 3:-1] * r**3
+                w, z = np.maximum(w, w_old), traj.ipopt["x"][-1] * r**3
+                z = max(z, w.reshape(n, 3 * N).sum(axis=0).max())
+            x += [w, [z]]
         if kind == "min_time":
             x = [[T]] + x
         return np.concatenate([np.ravel(xx) for xx in x])
@@ -654,7 +660,8 @@ class Section5Problem:
             Tk, s, v, a, u = self._unpack(kind, np.asarray(sol["x"]).ravel(), T)
             traj = Section5Trajectory(kind, Tk, np.linspace(0.0, Tk, self.N + 1), s, v, a, u,
                                       status=status, iterations=iters, solve_time=total, backoffs=backoff,
-                                      ipopt={"kind": kind, "lam_x": np.asarray(sol["lam_x"]).ravel(),
+                                      ipopt={"kind": kind, "x": np.asarray(sol["x"]).ravel(),
+                                             "lam_x": np.asarray(sol["lam_x"]).ravel(),
                                              "lam_g": np.asarray(sol["lam_g"]).ravel()})
             ratio = self.verify(traj)
             over = self._overshoot(ratio)
