@@ -83,6 +83,9 @@ MAX_BACKOFFS = 6
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                  "ipopt.max_iter": 3000, "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8,
                  "ipopt.constr_viol_tol": 1e-10, "expand": True,
+                 # No multipliers of the parameters (the path's coefficients): nobody uses them,
+                 # and their gradient is a large part of each build and of each solve's end.
+                 "calc_lam_p": False,
                  # MUMPS's permuting scaling buys nothing on these well-scaled KKT systems but time.
                  "ipopt.mumps_permuting_scaling": 0}
 # Per NLP kind: minimum time's objective T is O(1) against thousands of barrier terms;
