@@ -289,3 +289,15 @@ def test_prebuild_builds_what_solve_uses(joint_problems):
     assert key in s5._NLP_CACHE and prob._solver(ENERGY, True) is s5._NLP_CACHE[key]
     with pytest.raises(ValueError, match="unknown solver kind"):
         s5.prebuild(kinds=("cartesian_triangular",))
+
+
+def test_planning_prebuild_is_what_plan_uses(line):
+    from minjerk_planner import planning
+
+    with pytest.raises(planning.PlanningError, match="unknown Section 5 kinds"):
+        planning.prebuild_section5(TABLE, kinds=("minmax_jerk",))
+    planning.prebuild_section5(TABLE, kinds=())  # the minimum-time solvers only
+    degree = s5.CHEB_DEGREES[0]
+    built = s5._NLP_CACHE[s5._nlp_key("min_time", planning.SECTION5_INTERVALS, TABLE.n, degree, True, False)]
+    problem, _ = planning._section5_problem(line, TABLE, None)
+    assert problem.fit.degree == degree and problem._solver("min_time") is built
