@@ -1,6 +1,8 @@
 """The planner node beyond the paper's four kinds, through its real services across processes:
 the Section 5 kinds and dynamic timing via plan_motion, a moving start and vias, a
 20-waypoint path via time_parameterize, and bad inputs refused with reasons."""
+import time
+
 import numpy as np
 import pytest
 from conftest import CONFIG, spin_until
@@ -59,8 +61,12 @@ def arrays(traj):
     return t, q, qd, qdd
 
 
-def test_new_kinds_and_timing_via_plan_motion(planner, rclpy_node, table):
+def test_new_kinds_and_timing_via_plan_motion(launch, rclpy_node, table):
     from minjerk_planner import kinematics as kin
+
+    # With the solvers built at start-up (in the background; requests wait for what they need).
+    planner = launch("minjerk_planner", "minjerk_planner",
+                     ros_args=["--params-file", str(CONFIG / "planner.yaml"), "-p", "prebuild_section5:=true"])
 
     for kind in ("cartesian_minmax_jerk", "cartesian_min_energy"):
         r = plan_motion(rclpy_node, kind=kind, start_joints=Q_PAPER, sample_period=0.01, **PAPER)
@@ -79,6 +85,10 @@ def test_new_kinds_and_timing_via_plan_motion(planner, rclpy_node, table):
     assert len(kinematic.peak_effort) == 0 and len(dynamic.peak_effort) == 6
     assert dynamic.duration >= kinematic.duration * (1 - 1e-12)
     assert dynamic.binding_limit.startswith("joint_")
+    deadline = time.monotonic() + 120
+    while "Section 5 solvers built" not in planner.output() and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert "Section 5 solvers built" in planner.output(), planner.output()[-2000:]
 
 
 def test_moving_start_and_vias_via_plan_motion(planner, rclpy_node, table):

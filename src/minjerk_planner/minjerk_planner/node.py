@@ -75,7 +75,8 @@ from minjerk_interfaces.action import ExecuteTrajectory
 from minjerk_interfaces.srv import DesiredState, PlanMotion, TimeParameterize
 from puma_description import load_table
 
-from .planning import JOINT_KINDS, KINDS, MAX_VIAS, MotionRequest, PlanningError, goal_pose_of, plan, plan_waypoints
+from .planning import (JOINT_KINDS, KINDS, MAX_VIAS, MotionRequest, PlanningError, goal_pose_of, plan, plan_waypoints,
+                       prebuild_section5)
 from .profiles import MIN_ENERGY
 
 
@@ -106,6 +107,10 @@ SCHEMA = (
     Param("execute_timeout", 10.0, "How long plan_motion with execute waits for the controller to accept "
           "or refuse the goal (and for its action server to appear).", unit="s",
           range=(0.0, 600.0), exclusive_min=True),
+    Param("prebuild_section5", False, "Build the Section 5 solvers (cartesian_minmax_jerk, cartesian_min_energy, "
+          "their minimum time) in a background thread at start-up, so that the first such request does not "
+          "pay for them; it costs several seconds of one core at start-up. Not set: built on first use.",
+          read_only=True),
 )
 
 #: rclpy's service default keeps 10 samples, on the request reader and on the response
@@ -513,9 +518,21 @@ class PlannerNode(Node):
                                  f"{self.table.n} joints")
         self.state = JointStateReader(self.context, self.joint_names)
         self.service = PlanService(self)
+        if self.params.prebuild_section5:
+            threading.Thread(target=self._prebuild_section5, name="prebuild_section5", daemon=True).start()
         self.get_logger().info(
             f"serving {names.PLAN_MOTION}; table {self.table.source}; default kind {self.params.default_kind}, "
             f"sample period {self.params.sample_period} s; execute via {names.EXECUTE_TRAJECTORY}")
+
+    def _prebuild_section5(self):
+        # A request that comes first waits only for the solver it needs (section5.shared_solver).
+        try:
+            seconds = prebuild_section5(self.table)
+        except Exception as e:  # noqa: BLE001 - the first request builds on demand instead
+            self.get_logger().warning(f"prebuild_section5 failed ({type(e).__name__}: {e}); Section 5 solvers "
+                                      "are built on first use")
+            return
+        self.get_logger().info(f"Section 5 solvers built in {seconds:.1f} s")
 
     def motion_request(self, req, start) -> MotionRequest:
         pose = goal_pose_of(req.goal_p, req.goal_n, req.goal_o, req.goal_a,
