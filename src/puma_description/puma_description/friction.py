@@ -4,6 +4,10 @@
 ``coulomb_neg`` for qd < 0 (the table's joint-side values), zero at qd = 0. With
 ``epsilon > 0`` the sign is smoothed as ``tanh(qd / epsilon)``: the plant needs it to
 stay integrable at 1 kHz, a compensator to not chatter at rest.
+
+:func:`friction_torque` is the law; :class:`FrictionLaw` is the same law with its
+parameters fixed, for the 1 kHz callers (the plant's step, the controller's
+feedforward): it gives the same bits and costs fewer numpy calls per evaluation.
 """
 from __future__ import annotations
 
@@ -15,3 +19,35 @@ def friction_torque(qd, viscous, coulomb_pos, coulomb_neg, epsilon: float = 0.0)
     qd = np.asarray(qd, dtype=float)
     s = np.tanh(qd / epsilon) if epsilon > 0.0 else np.sign(qd)
     return viscous * qd + np.where(s > 0.0, coulomb_pos, coulomb_neg) * s
+
+
+class FrictionLaw:
+    """``friction_torque(qd, viscous, coulomb_pos, coulomb_neg, epsilon)`` for one ``qd`` of
+    ``n`` joints per call, bit for bit (test_friction.py).
+
+    On 6 values numpy's per-call cost is the whole cost: epsilon and zero are held as
+    arrays (an array operand is cheaper than a Python scalar one; IEEE division and
+    comparison give the same results), and the Coulomb level is picked with ``copyto``
+    (cheaper than the three-argument ``np.where``).
+    """
+
+    def __init__(self, viscous, coulomb_pos, coulomb_neg, epsilon: float = 0.0):
+        self.viscous, self.coulomb_pos, self.coulomb_neg = (np.array(x, dtype=float).reshape(-1)
+                                                            for x in (viscous, coulomb_pos, coulomb_neg))
+        n = self.viscous.size
+        if not (self.coulomb_pos.size == self.coulomb_neg.size == n):
+            raise ValueError(f"viscous, coulomb_pos and coulomb_neg need one value per joint, got sizes "
+                             f"{n}, {self.coulomb_pos.size}, {self.coulomb_neg.size}")
+        self.epsilon = float(epsilon)
+        if not self.epsilon >= 0.0:
+            raise ValueError(f"epsilon must be >= 0 rad/s, got {epsilon!r}")
+        self.n = n
+        self._epsilon = np.full(n, self.epsilon)
+        self._zero = np.zeros(n)
+
+    def __call__(self, qd: np.ndarray) -> np.ndarray:
+        """Friction torque at ``qd`` (an (n,) float array)."""
+        s = np.tanh(qd / self._epsilon) if self.epsilon > 0.0 else np.sign(qd)
+        level = self.coulomb_neg.copy()
+        np.copyto(level, self.coulomb_pos, where=s > self._zero)
+        return self.viscous * qd + level * s

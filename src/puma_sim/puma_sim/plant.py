@@ -60,6 +60,7 @@ import pinocchio as pin
 import yaml
 
 from puma_description import config_file, friction_torque, urdf_path
+from puma_description.friction import FrictionLaw
 
 SIM_FILE = "sim.yaml"
 PROFILES = ("ideal", "realistic")
@@ -284,6 +285,7 @@ class Plant:
         self._coulomb_neg = np.asarray(table.coulomb_neg, float) if fr["coulomb"] else np.zeros(n)
         self._width = float(fr["coulomb_tanh_width"])
         self._has_friction = bool(fr["viscous"] or fr["coulomb"])
+        self._friction_law = FrictionLaw(self._viscous, self._coulomb_pos, self._coulomb_neg, self._width)
         self._check_friction_stiffness()
 
         lag = cfg["actuator_lag"]
@@ -483,8 +485,7 @@ class Plant:
         self._tau_act = self._tau_act + self._lag_gains * (tau_cmd - self._tau_act)
         tau = self._tau_act
         q, qd = self._q, self._qd
-        f = (friction_torque(qd, self._viscous, self._coulomb_pos, self._coulomb_neg, self._width)
-             if self._has_friction else np.zeros(self.n))
+        f = self._friction_law(qd) if self._has_friction else np.zeros(self.n)
         if self._armature_on:
             qdd = pin.aba(self._model_ia, self._data_ia, q, qd, tau - f)
             tau_bullet = pin.rnea(self.model, self._data, q, qd, qdd).copy()
