@@ -473,9 +473,15 @@ class Plant:
         self._q_hold = None
         return self.state
 
-    def step(self, tau_cmd) -> PlantState:
-        """Apply the joint torque command ``tau_cmd`` (N m, ``n`` finite values) for one ``dt``."""
-        tau_cmd = self.vector("tau command", tau_cmd)
+    def step(self, tau_cmd, *, checked: bool = False) -> PlantState:
+        """Apply the joint torque command ``tau_cmd`` (N m, ``n`` finite values) for one ``dt``.
+
+        ``checked=True``: ``tau_cmd`` is already an ``(n,)`` float array of finite values
+        that the caller hands over (``SimStepper``'s ``CommandValidator`` made it, the edge
+        where commands are checked): it is not checked and copied a second time.
+        """
+        if not checked:
+            tau_cmd = self.vector("tau command", tau_cmd)
         self._q_hold = None
         if self._delay:
             self._queue.append(tau_cmd)
@@ -491,7 +497,8 @@ class Plant:
             tau_bullet = pin.rnea(self.model, self._data, q, qd, qdd).copy()
         else:
             tau_bullet = tau - f
-        self._tau, self._f, self._tau_bullet = tau.copy(), f, tau_bullet
+        # tau (= _tau_act) is a fresh array every step and never changed in place: no copy
+        self._tau, self._f, self._tau_bullet = tau, f, tau_bullet
         self._advance(tau_bullet)
         return self.state
 

@@ -330,7 +330,7 @@ class SimStepper:
     def _step(self, tau: np.ndarray, now) -> tuple[bool, bool]:
         """(state advanced, plant step succeeded); a failed step is answered with a brake step."""
         try:
-            state = self.plant.step(tau)
+            state = self.plant.step(tau, checked=True)  # the validator checked it
         except Exception as e:  # noqa: BLE001 - nothing may crash the node
             return self.fault(f"plant step failed: {type(e).__name__}: {e}", now), False
         self._after_step(state, now)

@@ -414,3 +414,20 @@ def test_config_dict_is_not_shared(make_plant):
     cfg["saturation"] = False
     assert p.config["saturation"] is True
     assert cfg.keys() == saved.keys()
+
+
+@pytest.mark.parametrize("profile", ["ideal", "realistic"])
+def test_checked_step_is_the_step(make_plant, profile):
+    """step(tau, checked=True) (SimStepper's path, the command already validated) steps as step(tau)."""
+    a, b = make_plant(config(profile)), make_plant(config(profile))
+    rng = np.random.default_rng(5)
+    model, data = pin_model()
+    a.reset(Q0), b.reset(Q0)
+    for tau in rng.uniform(-0.3, 0.3, (200, 6)) * TABLE.tau_max:
+        g = pin.computeGeneralizedGravity(model, data, a.state.q)
+        cmd = g + tau
+        sa, sb = a.step(cmd.tolist()), b.step(cmd.copy(), checked=True)
+        for x, y in zip(sa, sb):
+            assert np.array_equal(x, y)
+        assert np.array_equal(a.friction_torque, b.friction_torque)
+    assert not np.array_equal(a.state.q, Q0)

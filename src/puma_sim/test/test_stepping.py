@@ -166,11 +166,11 @@ class FailingPlant:
     def __getattr__(self, name):
         return getattr(self._plant, name)
 
-    def step(self, tau):
+    def step(self, tau, **kw):
         if self.fail_next:
             self.fail_next = False
             raise RuntimeError("injected")
-        return self._plant.step(tau)
+        return self._plant.step(tau, **kw)
 
 
 def test_a_plant_exception_brakes_and_the_node_keeps_serving(make):
