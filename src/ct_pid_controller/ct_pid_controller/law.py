@@ -41,7 +41,8 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from .model import friction_torque
+from puma_description.friction import FrictionLaw
+
 from .sampling import DesiredState
 
 
@@ -137,11 +138,10 @@ class Controller:
         self._neg_tau_max = -self.tau_max
         if np.any(self.tau_max <= 0):
             raise ValueError("tau_max must be positive")
-        if not integral_limit >= 0:
-            raise ValueError(f"integral_limit must be >= 0 rad s, got {integral_limit}")
-        self.integral_limit = float(integral_limit)
+        self.integral_limit = integral_limit
         self.friction = friction
         self._friction_key = self._friction_of = self._friction_ff = None  # last feedforward, see step
+        self._friction_law = None
         self.max_dt = float(max_dt)
         self.anti_windup = bool(anti_windup)
         self._zero = np.zeros(self.n)
@@ -150,6 +150,20 @@ class Controller:
         self.last_time = None
         self.last_command = np.zeros(self.n)
         self.last_desired = None
+
+    @property
+    def integral_limit(self) -> float:
+        """|integral of e| clamp per joint (rad s); settable at run time (the node's parameter)."""
+        return self._integral_limit
+
+    @integral_limit.setter
+    def integral_limit(self, value: float) -> None:
+        if not value >= 0:
+            raise ValueError(f"integral_limit must be >= 0 rad s, got {value}")
+        self._integral_limit = float(value)
+        # the clamp's bounds as arrays: an array operand costs numpy less than a scalar one
+        self._z_max = np.full(self.n, self._integral_limit)
+        self._z_min = -self._z_max
 
     def reset(self, q) -> None:
         """Zero the integrator and the clock; hold ``q``."""
@@ -197,8 +211,7 @@ class Controller:
         g = self.gains
         e = qdes - q
         ed = vdes - qd
-        lim = self.integral_limit
-        z = np.minimum(np.maximum(self.integral + e * dt, -lim), lim)
+        z = np.minimum(np.maximum(self.integral + e * dt, self._z_min), self._z_max)
         a = ades + g.kv * ed + g.kp * e + g.ki * z
         tau_raw = pin.rnea(self.model, self.data, q, qd, a)
         if self.friction is not None:
@@ -206,15 +219,17 @@ class Controller:
             # the feedforward depends on qd_d only: while holding (qd_d = 0 tick after tick) it is
             # the same; the key is qd_d's bytes, so even the sign of a zero is respected
             key = vdes.tobytes()
-            if key != self._friction_key or f is not self._friction_of:
-                self._friction_ff = friction_torque(vdes, f.viscous, f.coulomb_pos, f.coulomb_neg,
-                                                    f.velocity_epsilon)
-                self._friction_key, self._friction_of = key, f
+            if f is not self._friction_of:
+                self._friction_law = FrictionLaw(f.viscous, f.coulomb_pos, f.coulomb_neg, f.velocity_epsilon)
+                self._friction_key, self._friction_of = None, f
+            if key != self._friction_key:
+                self._friction_ff = self._friction_law(vdes)
+                self._friction_key = key
             tau_raw = tau_raw + self._friction_ff
         if not math.isfinite(sum(tau_raw.tolist())):
             raise NonFiniteStateError("the law produced a non-finite torque; holding the last good command")
-        saturated = np.abs(tau_raw) > self.tau_max
         tau = np.minimum(np.maximum(tau_raw, self._neg_tau_max), self.tau_max)
+        saturated = tau != tau_raw  # = |tau_raw| > tau_max for finite values, one numpy call less
         if self.anti_windup:
             # Conditional integration: no integration that pushes deeper into saturation.
             if any(saturated.tolist()):

@@ -196,6 +196,13 @@ def test_integrator_unit_behaviour(urdf_path, table):
     c.step(0.0, q, np.zeros(6))
     c.step(100.0, q, np.zeros(6))
     np.testing.assert_allclose(c.integral, 0.005)  # 1 rad x capped 0.01 s, then clamped
+    # integral_limit changed at run time (the node's parameter) clamps from the next tick on
+    c.integral_limit = 0.002
+    c.step(100.01, q, np.zeros(6))
+    np.testing.assert_allclose(c.integral, 0.002)
+    with pytest.raises(ValueError, match="integral_limit"):
+        c.integral_limit = -1.0
+    assert c.integral_limit == 0.002
 
 
 # ------------------------------------------------------------ bad input
