@@ -261,11 +261,12 @@ class TrackingStats:
         self._peak_effort = np.zeros(self.n)
         self._saturation_count = np.zeros(self.n, dtype=np.int64)
 
-    def add(self, e, tau, saturated) -> None:
+    def add(self, e, tau, saturated, abs_e=None) -> None:
+        """One tick or a batch; ``abs_e``: ``|e|`` of a tick when the caller has it already."""
         e = np.asarray(e, dtype=float)
         if e.ndim == 1:  # one tick
             self.samples += 1
-            np.maximum(self._max_abs_error, np.abs(e), out=self._max_abs_error)
+            np.maximum(self._max_abs_error, np.abs(e) if abs_e is None else abs_e, out=self._max_abs_error)
             self._sum_sq_error += e * e
             np.maximum(self._peak_effort, np.abs(tau), out=self._peak_effort)
             sat = np.asarray(saturated, dtype=bool)

@@ -75,7 +75,8 @@ class Trajectory:
         self.fitted = ""  # what feasibility.check_trajectory fitted ("positions", "velocities")
         self.fit_start = None  # the desired state at the start that a fit began from
         self.n = self.positions.shape[1]
-        self._times_list = self.times.tolist()
+        self._times_list = self.times.tolist()  # the arrays are not changed after construction
+        self._duration = self._times_list[-1]
         self._coef = (quintic_hermite_coefficients(self.times, self.positions, self.velocities,
                                                    self.accelerations)
                       if K > 1 else np.zeros((0, 6, self.n)))
@@ -92,7 +93,7 @@ class Trajectory:
     @property
     def duration(self) -> float:
         """Time from the trajectory's start (t = 0) to its last point."""
-        return float(self.times[-1])
+        return self._duration
 
     def sample(self, t) -> DesiredState:
         """Desired state at time(s) ``t`` (s from the trajectory's start); a scalar ``t``
@@ -149,7 +150,7 @@ class Trajectory:
         basis = np.array([1.0, x, x2, x3, x3 * x, x3 * x2,
                           0.0, 1.0, 2.0 * x, 3.0 * x2, 4.0 * x3, 5.0 * x3 * x,
                           0.0, 0.0, 2.0, 6.0 * x, 12.0 * x2, 20.0 * x3]).reshape(3, 6)
-        out = basis @ self._coef[k]
+        out = basis.dot(self._coef[k])  # the same product as ``@``, with less call overhead
         return DesiredState(out[0], out[1], out[2])
 
     def derivatives_at(self, segment, tau):

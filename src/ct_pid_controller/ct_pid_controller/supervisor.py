@@ -128,6 +128,7 @@ class Goal:
     stop: Stop | None = None  # set by a cancel
     stop_t0_ns: int = 0
     stats: TrackingStats | None = None
+    checks_path_velocity: bool = True  # set by offer: False when every path velocity tolerance is inf
 
 
 @dataclass
@@ -365,6 +366,7 @@ class Supervisor:
                                         f"{want[j]:.6g} {unit}; a newer goal or a cancel?); send it again")
         if goal.tolerances is None:
             goal.tolerances = self.config.tolerances
+        goal.checks_path_velocity = bool(np.isfinite(goal.tolerances.path_velocity).any())
         goal.stats = TrackingStats(self.n)
         events = []
         ahead = self._ahead(goal.start_ns)
@@ -444,7 +446,11 @@ class Supervisor:
             return self.bad_state(t_ns, f"non-finite joint state: q = {q.tolist()}, qd = {qd.tolist()}")
         events = []
         self.now_ns = t_ns
-        jump = 0.0 if self.last_q is None else max(np.abs(q - self.last_q).tolist())
+        if self.last_q is None:
+            jump = 0.0
+        else:
+            step = (q - self.last_q).tolist()
+            jump = max(max(step), -min(step))  # max |step|, without two more numpy calls
         back = self.last_t_ns is not None and t_ns < self.last_t_ns
         if self._reset_next or back or jump > self.config.jump_threshold:
             if not self._reset_next:
@@ -490,8 +496,9 @@ class Supervisor:
         self.last_t_ns = t_ns
         d = self.controller.last_desired
         if g is not None:
-            g.stats.add(r.e, r.tau, r.saturated)
-            events += self._judge(g, t_ns, tt, r.e, r.ed)
+            ae = np.abs(r.e)  # for the statistics and the path tolerance
+            g.stats.add(r.e, r.tau, r.saturated, ae)
+            events += self._judge(g, t_ns, tt, r.e, r.ed, ae)
             if (self.active is g and (self._last_feedback_ns is None or
                                       t_ns - self._last_feedback_ns >= self.config.feedback_period * NS)):
                 self._last_feedback_ns = t_ns
@@ -512,7 +519,7 @@ class Supervisor:
         self.log(level, f"goal {p.goal_id or '(topic)'} takes over at {t_ns / NS:.6f} s; desired state jumps by "
                         f"{jumps[0]:.3g} rad, {jumps[1]:.3g} rad/s, {jumps[2]:.3g} rad/s^2")
 
-    def _judge(self, g: Goal, t_ns: int, tt: float, e, ed) -> list:
+    def _judge(self, g: Goal, t_ns: int, tt: float, e, ed, ae) -> list:
         if g.stop is not None:  # canceled: done when at rest
             if (t_ns - g.stop_t0_ns) / NS >= g.stop.T:
                 self.active = None
@@ -522,8 +529,9 @@ class Supervisor:
         tol = g.tolerances
         T = g.trajectory.duration
         if tt < T:
-            ae, aed = np.abs(e), np.abs(ed)
-            bad = (ae > tol.path_position) | (aed > tol.path_velocity)
+            bad = ae > tol.path_position
+            if g.checks_path_velocity:
+                bad = bad | (np.abs(ed) > tol.path_velocity)
             if any(bad.tolist()):
                 j = int(np.argmax(bad))
                 name = g.trajectory.joint_names[j] if g.trajectory.joint_names else f"joint {j}"
