@@ -282,18 +282,23 @@ def _check_limits(traj, times, p, v, a, limits, dynamics, slack, joint_names) ->
 
 
 def model_dynamics(model, data, friction=None):
-    """``dynamics(q, qd, qdd)`` for :func:`check_trajectory`: Pinocchio rnea per point (no
-    batched rnea in Pinocchio's Python API) plus the friction feedforward, vectorised."""
+    """``dynamics(q, qd, qdd)`` for :func:`check_trajectory`: Pinocchio's rnea on batches of
+    :data:`YIELD_EVERY` points (``rneaInParallel`` on one thread: the same rnea, per column,
+    without a Python call per point) plus the friction feedforward, vectorised. ``data``
+    is kept for callers; the batches use a pool made from ``model`` (one model copy)."""
     import pinocchio as pin
 
     from puma_description import friction_torque
 
+    pool = pin.ModelPool(model, 1)
+
     def dynamics(Q, QD, QDD):
         out = np.empty_like(Q)
-        for i in range(len(Q)):
-            out[i] = pin.rnea(model, data, Q[i], QD[i], QDD[i])
-            if i % YIELD_EVERY == YIELD_EVERY - 1:
-                time.sleep(0)  # hand the GIL to the control thread now and then
+        for s in range(0, len(Q), YIELD_EVERY):
+            b = slice(s, s + YIELD_EVERY)
+            # points as columns (the (n, batch) layout rneaInParallel takes), back as rows
+            out[b] = pin.rneaInParallel(1, pool, Q[b].T, QD[b].T, QDD[b].T).T
+            time.sleep(0)  # hand the GIL to the control thread between batches
         if friction is not None:
             out += friction_torque(QD, friction.viscous, friction.coulomb_pos, friction.coulomb_neg,
                                    friction.velocity_epsilon)

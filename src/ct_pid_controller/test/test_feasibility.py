@@ -112,6 +112,23 @@ def test_torque_limit_with_the_controllers_model():
     assert "torque of" in e.reason and "controller's model" in e.reason
 
 
+@pytest.mark.parametrize("m", [1, 127, 128, 129, 1000])
+def test_model_dynamics_is_rnea_per_point_plus_friction(m):
+    """The batched rnea gives the bits of one pin.rnea call per point (then the friction law)."""
+    import pinocchio as pin
+
+    from puma_description import friction_torque
+
+    model, data = build_model(None, TABLE)
+    fr = Friction.from_table(TABLE)
+    rng = np.random.default_rng(m)
+    Q, QD, QDD = rng.uniform(-2, 2, (m, 6)), rng.normal(size=(m, 6)), rng.normal(scale=5, size=(m, 6))
+    want = np.array([pin.rnea(model, data, Q[i], QD[i], QDD[i]) for i in range(m)])
+    assert model_dynamics(model, data)(Q, QD, QDD).tobytes() == want.tobytes()
+    want += friction_torque(QD, fr.viscous, fr.coulomb_pos, fr.coulomb_neg, fr.velocity_epsilon)
+    assert model_dynamics(model, data, fr)(Q, QD, QDD).tobytes() == want.tobytes()
+
+
 def test_result_codes_match_the_action():
     from minjerk_interfaces.action import ExecuteTrajectory
 
