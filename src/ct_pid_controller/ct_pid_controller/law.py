@@ -240,7 +240,9 @@ class Controller:
             self.integral = z
         self.last_time = t
         self.last_command = tau
-        self.last_desired = DesiredState(qdes, vdes, ades)
+        if not (type(desired) is DesiredState and qdes is desired.q and vdes is desired.qd and ades is desired.qdd):
+            desired = DesiredState(qdes, vdes, ades)  # (a DesiredState of arrays is kept as it is)
+        self.last_desired = desired
         return StepResult(tau, saturated, e, ed)
 
 

@@ -225,7 +225,8 @@ class ClosedLoop:
         if tk.command is None:  # lockstep would stand still for ever
             raise RuntimeError(f"the controller sent no command at t = {stamp / NS:.6f} s "
                                f"(mode {self.supervisor.mode!r}, fault {self.supervisor.fault!r})")
-        if not st.command((), tk.command, stamp, 0.0, commander=COMMANDER_ID):
+        # the law's command is n finite floats in the plant's order: no second validation
+        if not st.command((), tk.command, stamp, 0.0, commander=COMMANDER_ID, checked=True):
             raise RuntimeError(f"the sim did not step on the command for t = {stamp / NS:.6f} s: "
                                f"{st.last_error or st.counters.as_dict()}")
         self.ticks += 1
@@ -251,14 +252,10 @@ class ClosedLoop:
 
         reset_ns = self.reset(q_start)
         start_ns = reset_ns + int(start_delay_ns)
-        n = self.n
         cap = int((start_ns - reset_ns) / (self.plant.dt * NS)) + int((time[-1] + hold + 5.0) / self.plant.dt) + 16
-        stamps = np.empty(cap, np.int64)
-        tts = np.empty(cap)
-        err = np.empty((cap, n))
-        eff = np.empty((cap, n))
-        sat = np.empty((cap, n), bool)
-        k = 0
+        # the stream's rows; each tick's arrays are fresh (nothing changes them later): keep them
+        # and stack once at the end (an append is cheaper than writing into preallocated rows)
+        rows = []
         finished = None
         end_ns = None
         goal = None
@@ -267,11 +264,9 @@ class ClosedLoop:
             stamp, tk = self.tick()
             ticks += 1
             if tk.e is not None and not tk.repeat:
-                if k == cap:
+                if len(rows) == cap:
                     raise RuntimeError(f"{kind}: more ticks than the motion can take ({cap}); a goal that never ends?")
-                stamps[k], tts[k] = stamp, tk.trajectory_time
-                err[k], eff[k], sat[k] = tk.e, tk.command, tk.saturated
-                k += 1
+                rows.append((stamp, tk.trajectory_time, tk.e, tk.command, tk.saturated))
             for ev in tk.events:
                 if goal is not None and getattr(ev, "goal_id", None) == goal.goal_id and hasattr(ev, "code"):
                     finished = ev
@@ -291,10 +286,10 @@ class ClosedLoop:
                         raise MotionFailed(kind, ev)
             if end_ns is not None and stamp * 1e-9 >= end_ns * 1e-9 + hold:
                 break
-        s = stamps[:k]
-        sec, nsec = np.divmod(s, NS)
+        stamps, tts, err, eff, sat = zip(*rows)
+        sec, nsec = np.divmod(np.array(stamps, np.int64), NS)
         return MotionRun(kind, goal.goal_id, reset_ns, start_ns, finished, sec.astype(float) + nsec * 1e-9,
-                         tts[:k].copy(), err[:k].copy(), eff[:k].copy(), sat[:k].copy(),
+                         np.array(tts, float), np.array(err, float), np.array(eff, float), np.array(sat, bool),
                          sorted(self.params["limit_checks"] if checks is None else checks), ticks,
                          goal.trajectory)
 

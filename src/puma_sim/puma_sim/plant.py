@@ -382,7 +382,8 @@ class Plant:
 
     def _read(self):
         states = pb.getJointStates(self._body, self._idx, physicsClientId=self._client)
-        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+        q, qd, _, _ = zip(*states)  # (position, velocity, reaction forces, applied torque) per joint
+        return np.array(q), np.array(qd)
 
     def _advance(self, tau_bullet: np.ndarray) -> None:
         pb.setJointMotorControlArray(self._body, self._idx, pb.TORQUE_CONTROL, forces=tau_bullet.tolist(),
@@ -421,8 +422,8 @@ class Plant:
     @property
     def state(self) -> PlantState:
         """The sensed state (encoder-quantised when the profile says so)."""
-        return PlantState(self.t, self._q_meas.copy(), self._qd_meas.copy(), self._tau.copy(),
-                          self._limit_hit())
+        return PlantState(self._t0 + self._k * self.dt, self._q_meas.copy(), self._qd_meas.copy(),
+                          self._tau.copy(), self._limit_hit())
 
     @property
     def true_state(self) -> PlantState:

@@ -360,14 +360,22 @@ class SimStepper:
         return self._brake_step(now)
 
     def command(self, names, efforts, stamp_ns: int, now: float | None = None,
-                commander: str = "") -> bool:
-        """Handle one effort command from ``commander`` (its id); True when the state advanced."""
+                commander: str = "", *, checked: bool = False) -> bool:
+        """Handle one effort command from ``commander`` (its id); True when the state advanced.
+
+        ``checked=True``: ``efforts`` is already an ``(n,)`` float array of finite values in
+        the plant's joint order, handed over (the in-process engine's controller made it);
+        the validator is skipped. The node, whose commands come from the graph, never says so.
+        """
         now = self.clock() if now is None else now
-        try:
-            tau = self.validator(names, efforts)
-        except CommandError as e:
-            self._reject(e, now)
-            return False
+        if checked:
+            tau = efforts
+        else:
+            try:
+                tau = self.validator(names, efforts)
+            except CommandError as e:
+                self._reject(e, now)
+                return False
         if not commander or (self.holder and commander != self.holder):
             self._refuse_commander(commander, now)
             return False

@@ -156,6 +156,24 @@ def test_lockstep_is_deterministic(make):
     assert np.ptp(a[:, 0]) > 0, "the wiggle moves the arm"
 
 
+def test_a_checked_command_steps_as_a_validated_one(make):
+    """command(..., checked=True) (the in-process engine's path) counts and steps as the node's."""
+    rng = np.random.default_rng(4)
+    wiggle = rng.normal(scale=2.0, size=(200, 6))
+    a, b = make(profile="realistic"), make(profile="realistic")
+    for w in wiggle:
+        tau = gravity(a.state.q) + w
+        assert a.command(NAMES, tau.tolist(), a.stamp_ns)
+        assert b.command((), tau.copy(), b.stamp_ns, checked=True)
+        for x, y in zip(a.state, b.state):
+            assert np.array_equal(x, y)
+    assert a.counters.as_dict() == b.counters.as_dict() and a.holder == b.holder == CTRL
+    # the commander and the stamp are still checked
+    assert not b.command((), np.zeros(6), b.stamp_ns - MS, checked=True)
+    assert not b.command((), np.zeros(6), b.stamp_ns, commander="/other#00000000", checked=True)
+    assert b.counters.ignored_commands == 1 and b.counters.foreign_commands == 1
+
+
 class FailingPlant:
     """The real plant, whose step() raises once on demand (fault injection)."""
 
