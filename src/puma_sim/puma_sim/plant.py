@@ -495,7 +495,7 @@ class Plant:
         f = self._friction_law(qd) if self._has_friction else np.zeros(self.n)
         if self._armature_on:
             qdd = pin.aba(self._model_ia, self._data_ia, q, qd, tau - f)
-            tau_bullet = pin.rnea(self.model, self._data, q, qd, qdd).copy()
+            tau_bullet = pin.rnea(self.model, self._data, q, qd, qdd)  # a fresh array (Pinocchio copies)
         else:
             tau_bullet = tau - f
         # tau (= _tau_act) is a fresh array every step and never changed in place: no copy
@@ -509,7 +509,7 @@ class Plant:
         if self._q_hold is None:
             self._q_hold = q.copy()
         qdd = ((self._q_hold - q) / self.dt - qd) / self.dt
-        tau_bullet = pin.rnea(self.model, self._data, q, qd, qdd).copy()
+        tau_bullet = pin.rnea(self.model, self._data, q, qd, qdd)
         f = self.friction(qd) if self._has_friction else np.zeros(self.n)
         # the real joint torque: armature-laden dynamics, friction helping
         tau = pin.rnea(self._model_ia, self._data_ia, q, qd, qdd) + f

@@ -431,3 +431,14 @@ def test_checked_step_is_the_step(make_plant, profile):
             assert np.array_equal(x, y)
         assert np.array_equal(a.friction_torque, b.friction_torque)
     assert not np.array_equal(a.state.q, Q0)
+
+
+def test_pinocchio_returns_fresh_torque_arrays():
+    """The plant keeps rnea's result without copying it: Pinocchio must hand back a new array."""
+    model, data = pin_model()
+    q = np.zeros(6)
+    first = pin.rnea(model, data, q, q, np.ones(6))
+    kept = first.copy()
+    second = pin.rnea(model, data, q, q, -np.ones(6))
+    assert np.array_equal(first, kept) and not np.array_equal(first, second)
+    assert first.flags.owndata
