@@ -31,6 +31,7 @@ The first violation in time is reported with joint, time, value and limit.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from typing import Callable, NamedTuple
 
@@ -93,6 +94,14 @@ class Limits(NamedTuple):
         return cls(*(np.asarray(x, dtype=float) for x in (table.q_min, table.q_max, table.v_max,
                                                           table.a_max, table.tau_max)),
                    None if j is None else np.asarray(j, dtype=float))
+
+
+def _hand_over_gil() -> None:
+    """Let the control thread have the GIL now (the node checks goals in a worker thread).
+    Alone in its process (the in-process engine) there is nobody to hand it to, and on a
+    loaded machine ``sleep(0)`` gives the core away to other processes: then it is skipped."""
+    if threading.active_count() > 1:
+        time.sleep(0)
 
 
 def _checks(limits: Limits):
@@ -276,7 +285,7 @@ def _check_limits(traj, times, p, v, a, limits, dynamics, slack, joint_names) ->
         if dynamics is not None:
             sel = slice((-s) % keep_every, None, keep_every)
             _check_torque(t[sel], (d[0][sel], d[1][sel], d[2][sel]), dynamics, tau_limit, joint_names)
-        time.sleep(0)  # let the control thread have the GIL between chunks
+        _hand_over_gil()  # between chunks
     if dynamics is not None:
         _check_torque(times[-1:], (p[-1:], v[-1:], a[-1:]), dynamics, tau_limit, joint_names)
 
@@ -298,7 +307,7 @@ def model_dynamics(model, data, friction=None):
             b = slice(s, s + YIELD_EVERY)
             # points as columns (the (n, batch) layout rneaInParallel takes), back as rows
             out[b] = pin.rneaInParallel(1, pool, Q[b].T, QD[b].T, QDD[b].T).T
-            time.sleep(0)  # hand the GIL to the control thread between batches
+            _hand_over_gil()  # between batches
         if friction is not None:
             out += friction_torque(QD, friction.viscous, friction.coulomb_pos, friction.coulomb_neg,
                                    friction.velocity_epsilon)
