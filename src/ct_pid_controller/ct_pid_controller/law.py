@@ -36,6 +36,7 @@ good command for the caller to hold.
 from __future__ import annotations
 
 import math
+import operator
 from typing import NamedTuple
 
 import numpy as np
@@ -136,6 +137,7 @@ class Controller:
         self.gains = Gains(*(np.asarray(g, dtype=float).reshape(self.n) for g in gains))
         self.tau_max = np.asarray(tau_max, dtype=float).reshape(self.n)
         self._neg_tau_max = -self.tau_max
+        self._tau_max_list = self.tau_max.tolist()
         if np.any(self.tau_max <= 0):
             raise ValueError("tau_max must be positive")
         self.integral_limit = integral_limit
@@ -226,18 +228,21 @@ class Controller:
                 self._friction_ff = self._friction_law(vdes)
                 self._friction_key = key
             tau_raw = tau_raw + self._friction_ff
-        if not math.isfinite(sum(tau_raw.tolist())):
+        raw = tau_raw.tolist()
+        if not math.isfinite(sum(raw)):
             raise NonFiniteStateError("the law produced a non-finite torque; holding the last good command")
-        tau = np.minimum(np.maximum(tau_raw, self._neg_tau_max), self.tau_max)
-        saturated = tau != tau_raw  # = |tau_raw| > tau_max for finite values, one numpy call less
-        if self.anti_windup:
-            # Conditional integration: no integration that pushes deeper into saturation.
-            if any(saturated.tolist()):
+        if all(map(operator.le, map(abs, raw), self._tau_max_list)):
+            # the usual tick saturates nothing: the clip would be the identity (builtins over the
+            # list cost less than numpy's three calls on 6 values)
+            tau, saturated = tau_raw, np.zeros(self.n, dtype=bool)
+        else:
+            tau = np.minimum(np.maximum(tau_raw, self._neg_tau_max), self.tau_max)
+            saturated = tau != tau_raw  # = |tau_raw| > tau_max for finite values
+            if self.anti_windup:
+                # Conditional integration: no integration that pushes deeper into saturation.
                 freeze = saturated & ((e > 0.0) == (tau_raw > 0.0))
                 z = np.where(freeze, self.integral, z)
-            self.integral = z
-        else:  # naive integration, only for comparison
-            self.integral = z
+        self.integral = z  # (anti_windup=False: naive integration, only for comparison)
         self.last_time = t
         self.last_command = tau
         if not (type(desired) is DesiredState and qdes is desired.q and vdes is desired.qd and ades is desired.qdd):

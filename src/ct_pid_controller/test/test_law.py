@@ -205,6 +205,24 @@ def test_integrator_unit_behaviour(urdf_path, table):
     assert c.integral_limit == 0.002
 
 
+def test_saturation_flags_at_the_limit_exactly(urdf_path, table):
+    """saturated is |tau_raw| > tau_max: a raw torque exactly at the limit passes as it is."""
+    model, data = build_model(urdf_path, table)
+    d = (Q0 + 2e-3, np.full(6, 0.1), np.full(6, 0.5))
+
+    def one_step(tau_max):
+        c = Controller(model, data, gains_from_natural_frequency(OMEGA), tau_max, integral_limit=0.005)
+        c.reset(Q0)
+        return c.step(0.0, Q0, np.zeros(6), d)
+
+    raw = one_step(np.full(6, 1e9)).tau  # nothing saturates: the raw torque
+    at = one_step(np.abs(raw))
+    assert not at.saturated.any() and at.tau.tobytes() == raw.tobytes()
+    below = one_step(np.abs(raw) * (1 - 1e-12))
+    assert below.saturated.all() and np.array_equal(np.abs(below.tau), np.abs(raw) * (1 - 1e-12))
+    assert np.array_equal(np.sign(below.tau), np.sign(raw))
+
+
 # ------------------------------------------------------------ bad input
 
 def test_non_finite_state_raises_and_changes_nothing(urdf_path, table):

@@ -49,6 +49,7 @@ import collections
 import copy
 import ctypes
 import math
+import operator
 import os
 import pathlib
 import sys
@@ -304,6 +305,9 @@ class Plant:
         self._lag_gains = np.full(n, self._lag_gain)  # array * array: cheaper than scalar * array
         self._limit_lo = self.q_min + self._limit_tol
         self._limit_hi = self.q_max - self._limit_tol
+        # the same as lists: the usual step is checked with builtins (cheaper than numpy on 6 values)
+        self._tau_max_list = self.tau_max.tolist()
+        self._limit_lo_list, self._limit_hi_list = self._limit_lo.tolist(), self._limit_hi.tolist()
 
         # PyBullet: own client, everything addressed by physicsClientId.
         self._client = pb.connect(pb.GUI if gui else pb.DIRECT)
@@ -441,6 +445,9 @@ class Plant:
         return self._tau_bullet.copy()
 
     def _limit_hit(self) -> np.ndarray:
+        q = self._q.tolist()
+        if all(map(operator.lt, self._limit_lo_list, q)) and all(map(operator.lt, q, self._limit_hi_list)):
+            return np.zeros(self.n, dtype=bool)  # the usual step: every joint strictly inside
         return (self._q <= self._limit_lo) | (self._q >= self._limit_hi)
 
     def reset(self, q, qd=None, *, tau=None, t: float | None = None) -> PlantState:
@@ -487,7 +494,9 @@ class Plant:
         if self._delay:
             self._queue.append(tau_cmd)
             tau_cmd = self._queue.popleft()
-        if self._saturate:  # = np.clip for finite values, without its wrapper
+        # = np.clip for finite values, without its wrapper; a command within the limits (the
+        # controller's already is) passes as it is
+        if self._saturate and not all(map(operator.le, map(abs, tau_cmd.tolist()), self._tau_max_list)):
             tau_cmd = np.minimum(np.maximum(tau_cmd, self._neg_tau_max), self.tau_max)
         self._tau_act = self._tau_act + self._lag_gains * (tau_cmd - self._tau_act)
         tau = self._tau_act

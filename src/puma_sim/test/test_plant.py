@@ -374,6 +374,23 @@ def test_joint_limits_enforced_and_reported(make_plant):
     assert p.reset(q).limit_hit.tolist() == [False, False, True, False, False, False]
 
 
+def test_limit_flags_at_the_tolerance_band_edges(make_plant):
+    """limit_hit is q <= q_min + tol or q >= q_max - tol, to the last bit of q."""
+    p = make_plant(config("ideal"))
+    tol = p.config["limit_tolerance"]
+    lo, hi = p.q_min + tol, p.q_max - tol
+    for j in range(6):
+        for value, hit in ((lo[j], True), (np.nextafter(lo[j], np.inf), False),
+                           (hi[j], True), (np.nextafter(hi[j], -np.inf), False)):
+            q = Q0.copy()
+            q[j] = value
+            st = p.reset(q)
+            assert p.true_state.q[j] == value  # PyBullet keeps the double as given
+            want = (st.q <= lo) | (st.q >= hi)
+            assert bool(st.limit_hit[j]) == hit and st.limit_hit.tolist() == want.tolist(), (j, value)
+            assert p.true_state.limit_hit.tolist() == want.tolist()
+
+
 @pytest.mark.parametrize("profile", ["ideal", "realistic"])
 def test_brake_stops_and_holds(make_plant, profile):
     p = make_plant(config(profile))
