@@ -166,6 +166,7 @@ class Controller:
         # the clamp's bounds as arrays: an array operand costs numpy less than a scalar one
         self._z_max = np.full(self.n, self._integral_limit)
         self._z_min = -self._z_max
+        self._z_max_list = self._z_max.tolist()
 
     def reset(self, q) -> None:
         """Zero the integrator and the clock; hold ``q``."""
@@ -213,7 +214,9 @@ class Controller:
         g = self.gains
         e = qdes - q
         ed = vdes - qd
-        z = np.minimum(np.maximum(self.integral + e * dt, self._z_min), self._z_max)
+        z = self.integral + e * dt
+        if not all(map(operator.le, map(abs, z.tolist()), self._z_max_list)):  # else the clamp is the identity
+            z = np.minimum(np.maximum(z, self._z_min), self._z_max)
         a = ades + g.kv * ed + g.kp * e + g.ki * z
         tau_raw = pin.rnea(self.model, self.data, q, qd, a)
         if self.friction is not None:
