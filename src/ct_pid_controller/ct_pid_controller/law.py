@@ -36,12 +36,14 @@ good command for the caller to hold.
 from __future__ import annotations
 
 import math
+import operator
 from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
-from .model import friction_torque
+from puma_description.friction import FrictionLaw
+
 from .sampling import DesiredState
 
 
@@ -135,13 +137,13 @@ class Controller:
         self.gains = Gains(*(np.asarray(g, dtype=float).reshape(self.n) for g in gains))
         self.tau_max = np.asarray(tau_max, dtype=float).reshape(self.n)
         self._neg_tau_max = -self.tau_max
+        self._tau_max_list = self.tau_max.tolist()
         if np.any(self.tau_max <= 0):
             raise ValueError("tau_max must be positive")
-        if not integral_limit >= 0:
-            raise ValueError(f"integral_limit must be >= 0 rad s, got {integral_limit}")
-        self.integral_limit = float(integral_limit)
+        self.integral_limit = integral_limit
         self.friction = friction
         self._friction_key = self._friction_of = self._friction_ff = None  # last feedforward, see step
+        self._friction_law = None
         self.max_dt = float(max_dt)
         self.anti_windup = bool(anti_windup)
         self._zero = np.zeros(self.n)
@@ -150,6 +152,21 @@ class Controller:
         self.last_time = None
         self.last_command = np.zeros(self.n)
         self.last_desired = None
+
+    @property
+    def integral_limit(self) -> float:
+        """|integral of e| clamp per joint (rad s); settable at run time (the node's parameter)."""
+        return self._integral_limit
+
+    @integral_limit.setter
+    def integral_limit(self, value: float) -> None:
+        if not value >= 0:
+            raise ValueError(f"integral_limit must be >= 0 rad s, got {value}")
+        self._integral_limit = float(value)
+        # the clamp's bounds as arrays: an array operand costs numpy less than a scalar one
+        self._z_max = np.full(self.n, self._integral_limit)
+        self._z_min = -self._z_max
+        self._z_max_list = self._z_max.tolist()
 
     def reset(self, q) -> None:
         """Zero the integrator and the clock; hold ``q``."""
@@ -197,8 +214,9 @@ class Controller:
         g = self.gains
         e = qdes - q
         ed = vdes - qd
-        lim = self.integral_limit
-        z = np.minimum(np.maximum(self.integral + e * dt, -lim), lim)
+        z = self.integral + e * dt
+        if not all(map(operator.le, map(abs, z.tolist()), self._z_max_list)):  # else the clamp is the identity
+            z = np.minimum(np.maximum(z, self._z_min), self._z_max)
         a = ades + g.kv * ed + g.kp * e + g.ki * z
         tau_raw = pin.rnea(self.model, self.data, q, qd, a)
         if self.friction is not None:
@@ -206,26 +224,33 @@ class Controller:
             # the feedforward depends on qd_d only: while holding (qd_d = 0 tick after tick) it is
             # the same; the key is qd_d's bytes, so even the sign of a zero is respected
             key = vdes.tobytes()
-            if key != self._friction_key or f is not self._friction_of:
-                self._friction_ff = friction_torque(vdes, f.viscous, f.coulomb_pos, f.coulomb_neg,
-                                                    f.velocity_epsilon)
-                self._friction_key, self._friction_of = key, f
+            if f is not self._friction_of:
+                self._friction_law = FrictionLaw(f.viscous, f.coulomb_pos, f.coulomb_neg, f.velocity_epsilon)
+                self._friction_key, self._friction_of = None, f
+            if key != self._friction_key:
+                self._friction_ff = self._friction_law(vdes)
+                self._friction_key = key
             tau_raw = tau_raw + self._friction_ff
-        if not math.isfinite(sum(tau_raw.tolist())):
+        raw = tau_raw.tolist()
+        if not math.isfinite(sum(raw)):
             raise NonFiniteStateError("the law produced a non-finite torque; holding the last good command")
-        saturated = np.abs(tau_raw) > self.tau_max
-        tau = np.minimum(np.maximum(tau_raw, self._neg_tau_max), self.tau_max)
-        if self.anti_windup:
-            # Conditional integration: no integration that pushes deeper into saturation.
-            if any(saturated.tolist()):
+        if all(map(operator.le, map(abs, raw), self._tau_max_list)):
+            # the usual tick saturates nothing: the clip would be the identity (builtins over the
+            # list cost less than numpy's three calls on 6 values)
+            tau, saturated = tau_raw, np.zeros(self.n, dtype=bool)
+        else:
+            tau = np.minimum(np.maximum(tau_raw, self._neg_tau_max), self.tau_max)
+            saturated = tau != tau_raw  # = |tau_raw| > tau_max for finite values
+            if self.anti_windup:
+                # Conditional integration: no integration that pushes deeper into saturation.
                 freeze = saturated & ((e > 0.0) == (tau_raw > 0.0))
                 z = np.where(freeze, self.integral, z)
-            self.integral = z
-        else:  # naive integration, only for comparison
-            self.integral = z
+        self.integral = z  # (anti_windup=False: naive integration, only for comparison)
         self.last_time = t
         self.last_command = tau
-        self.last_desired = DesiredState(qdes, vdes, ades)
+        if not (type(desired) is DesiredState and qdes is desired.q and vdes is desired.qd and ades is desired.qdd):
+            desired = DesiredState(qdes, vdes, ades)  # (a DesiredState of arrays is kept as it is)
+        self.last_desired = desired
         return StepResult(tau, saturated, e, ed)
 
 
@@ -246,11 +271,12 @@ class TrackingStats:
         self._peak_effort = np.zeros(self.n)
         self._saturation_count = np.zeros(self.n, dtype=np.int64)
 
-    def add(self, e, tau, saturated) -> None:
+    def add(self, e, tau, saturated, abs_e=None) -> None:
+        """One tick or a batch; ``abs_e``: ``|e|`` of a tick when the caller has it already."""
         e = np.asarray(e, dtype=float)
         if e.ndim == 1:  # one tick
             self.samples += 1
-            np.maximum(self._max_abs_error, np.abs(e), out=self._max_abs_error)
+            np.maximum(self._max_abs_error, np.abs(e) if abs_e is None else abs_e, out=self._max_abs_error)
             self._sum_sq_error += e * e
             np.maximum(self._peak_effort, np.abs(tau), out=self._peak_effort)
             sat = np.asarray(saturated, dtype=bool)

@@ -49,6 +49,7 @@ import collections
 import copy
 import ctypes
 import math
+import operator
 import os
 import pathlib
 import sys
@@ -60,6 +61,7 @@ import pinocchio as pin
 import yaml
 
 from puma_description import config_file, friction_torque, urdf_path
+from puma_description.friction import FrictionLaw
 
 SIM_FILE = "sim.yaml"
 PROFILES = ("ideal", "realistic")
@@ -284,6 +286,7 @@ class Plant:
         self._coulomb_neg = np.asarray(table.coulomb_neg, float) if fr["coulomb"] else np.zeros(n)
         self._width = float(fr["coulomb_tanh_width"])
         self._has_friction = bool(fr["viscous"] or fr["coulomb"])
+        self._friction_law = FrictionLaw(self._viscous, self._coulomb_pos, self._coulomb_neg, self._width)
         self._check_friction_stiffness()
 
         lag = cfg["actuator_lag"]
@@ -302,6 +305,9 @@ class Plant:
         self._lag_gains = np.full(n, self._lag_gain)  # array * array: cheaper than scalar * array
         self._limit_lo = self.q_min + self._limit_tol
         self._limit_hi = self.q_max - self._limit_tol
+        # the same as lists: the usual step is checked with builtins (cheaper than numpy on 6 values)
+        self._tau_max_list = self.tau_max.tolist()
+        self._limit_lo_list, self._limit_hi_list = self._limit_lo.tolist(), self._limit_hi.tolist()
 
         # PyBullet: own client, everything addressed by physicsClientId.
         self._client = pb.connect(pb.GUI if gui else pb.DIRECT)
@@ -380,7 +386,8 @@ class Plant:
 
     def _read(self):
         states = pb.getJointStates(self._body, self._idx, physicsClientId=self._client)
-        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+        q, qd, _, _ = zip(*states)  # (position, velocity, reaction forces, applied torque) per joint
+        return np.array(q), np.array(qd)
 
     def _advance(self, tau_bullet: np.ndarray) -> None:
         pb.setJointMotorControlArray(self._body, self._idx, pb.TORQUE_CONTROL, forces=tau_bullet.tolist(),
@@ -419,8 +426,8 @@ class Plant:
     @property
     def state(self) -> PlantState:
         """The sensed state (encoder-quantised when the profile says so)."""
-        return PlantState(self.t, self._q_meas.copy(), self._qd_meas.copy(), self._tau.copy(),
-                          self._limit_hit())
+        return PlantState(self._t0 + self._k * self.dt, self._q_meas.copy(), self._qd_meas.copy(),
+                          self._tau.copy(), self._limit_hit())
 
     @property
     def true_state(self) -> PlantState:
@@ -438,6 +445,9 @@ class Plant:
         return self._tau_bullet.copy()
 
     def _limit_hit(self) -> np.ndarray:
+        q = self._q.tolist()
+        if all(map(operator.lt, self._limit_lo_list, q)) and all(map(operator.lt, q, self._limit_hi_list)):
+            return np.zeros(self.n, dtype=bool)  # the usual step: every joint strictly inside
         return (self._q <= self._limit_lo) | (self._q >= self._limit_hi)
 
     def reset(self, q, qd=None, *, tau=None, t: float | None = None) -> PlantState:
@@ -471,26 +481,34 @@ class Plant:
         self._q_hold = None
         return self.state
 
-    def step(self, tau_cmd) -> PlantState:
-        """Apply the joint torque command ``tau_cmd`` (N m, ``n`` finite values) for one ``dt``."""
-        tau_cmd = self.vector("tau command", tau_cmd)
+    def step(self, tau_cmd, *, checked: bool = False) -> PlantState:
+        """Apply the joint torque command ``tau_cmd`` (N m, ``n`` finite values) for one ``dt``.
+
+        ``checked=True``: ``tau_cmd`` is already an ``(n,)`` float array of finite values
+        that the caller hands over (``SimStepper``'s ``CommandValidator`` made it, the edge
+        where commands are checked): it is not checked and copied a second time.
+        """
+        if not checked:
+            tau_cmd = self.vector("tau command", tau_cmd)
         self._q_hold = None
         if self._delay:
             self._queue.append(tau_cmd)
             tau_cmd = self._queue.popleft()
-        if self._saturate:  # = np.clip for finite values, without its wrapper
+        # = np.clip for finite values, without its wrapper; a command within the limits (the
+        # controller's already is) passes as it is
+        if self._saturate and not all(map(operator.le, map(abs, tau_cmd.tolist()), self._tau_max_list)):
             tau_cmd = np.minimum(np.maximum(tau_cmd, self._neg_tau_max), self.tau_max)
         self._tau_act = self._tau_act + self._lag_gains * (tau_cmd - self._tau_act)
         tau = self._tau_act
         q, qd = self._q, self._qd
-        f = (friction_torque(qd, self._viscous, self._coulomb_pos, self._coulomb_neg, self._width)
-             if self._has_friction else np.zeros(self.n))
+        f = self._friction_law(qd) if self._has_friction else np.zeros(self.n)
         if self._armature_on:
             qdd = pin.aba(self._model_ia, self._data_ia, q, qd, tau - f)
-            tau_bullet = pin.rnea(self.model, self._data, q, qd, qdd).copy()
+            tau_bullet = pin.rnea(self.model, self._data, q, qd, qdd)  # a fresh array (Pinocchio copies)
         else:
             tau_bullet = tau - f
-        self._tau, self._f, self._tau_bullet = tau.copy(), f, tau_bullet
+        # tau (= _tau_act) is a fresh array every step and never changed in place: no copy
+        self._tau, self._f, self._tau_bullet = tau, f, tau_bullet
         self._advance(tau_bullet)
         return self.state
 
@@ -500,7 +518,7 @@ class Plant:
         if self._q_hold is None:
             self._q_hold = q.copy()
         qdd = ((self._q_hold - q) / self.dt - qd) / self.dt
-        tau_bullet = pin.rnea(self.model, self._data, q, qd, qdd).copy()
+        tau_bullet = pin.rnea(self.model, self._data, q, qd, qdd)
         f = self.friction(qd) if self._has_friction else np.zeros(self.n)
         # the real joint torque: armature-laden dynamics, friction helping
         tau = pin.rnea(self._model_ia, self._data_ia, q, qd, qdd) + f

@@ -374,6 +374,23 @@ def test_joint_limits_enforced_and_reported(make_plant):
     assert p.reset(q).limit_hit.tolist() == [False, False, True, False, False, False]
 
 
+def test_limit_flags_at_the_tolerance_band_edges(make_plant):
+    """limit_hit is q <= q_min + tol or q >= q_max - tol, to the last bit of q."""
+    p = make_plant(config("ideal"))
+    tol = p.config["limit_tolerance"]
+    lo, hi = p.q_min + tol, p.q_max - tol
+    for j in range(6):
+        for value, hit in ((lo[j], True), (np.nextafter(lo[j], np.inf), False),
+                           (hi[j], True), (np.nextafter(hi[j], -np.inf), False)):
+            q = Q0.copy()
+            q[j] = value
+            st = p.reset(q)
+            assert p.true_state.q[j] == value  # PyBullet keeps the double as given
+            want = (st.q <= lo) | (st.q >= hi)
+            assert bool(st.limit_hit[j]) == hit and st.limit_hit.tolist() == want.tolist(), (j, value)
+            assert p.true_state.limit_hit.tolist() == want.tolist()
+
+
 @pytest.mark.parametrize("profile", ["ideal", "realistic"])
 def test_brake_stops_and_holds(make_plant, profile):
     p = make_plant(config(profile))
@@ -414,3 +431,31 @@ def test_config_dict_is_not_shared(make_plant):
     cfg["saturation"] = False
     assert p.config["saturation"] is True
     assert cfg.keys() == saved.keys()
+
+
+@pytest.mark.parametrize("profile", ["ideal", "realistic"])
+def test_checked_step_is_the_step(make_plant, profile):
+    """step(tau, checked=True) (SimStepper's path, the command already validated) steps as step(tau)."""
+    a, b = make_plant(config(profile)), make_plant(config(profile))
+    rng = np.random.default_rng(5)
+    model, data = pin_model()
+    a.reset(Q0), b.reset(Q0)
+    for tau in rng.uniform(-0.3, 0.3, (200, 6)) * TABLE.tau_max:
+        g = pin.computeGeneralizedGravity(model, data, a.state.q)
+        cmd = g + tau
+        sa, sb = a.step(cmd.tolist()), b.step(cmd.copy(), checked=True)
+        for x, y in zip(sa, sb):
+            assert np.array_equal(x, y)
+        assert np.array_equal(a.friction_torque, b.friction_torque)
+    assert not np.array_equal(a.state.q, Q0)
+
+
+def test_pinocchio_returns_fresh_torque_arrays():
+    """The plant keeps rnea's result without copying it: Pinocchio must hand back a new array."""
+    model, data = pin_model()
+    q = np.zeros(6)
+    first = pin.rnea(model, data, q, q, np.ones(6))
+    kept = first.copy()
+    second = pin.rnea(model, data, q, q, -np.ones(6))
+    assert np.array_equal(first, kept) and not np.array_equal(first, second)
+    assert first.flags.owndata
