@@ -83,6 +83,22 @@ def call_once(spin, client, request, timeout: float, alive=None):
     return fut.result()
 
 
+def call_idempotent(spin, client, request, timeout: float, alive=None):
+    """The response to an idempotent ``request``, asked again while unanswered (waits of
+    1, 2, 4 ... s up to ``timeout`` in all): a response sent before the server matched this
+    client's reader is lost (the DDS discovery race), and asking again does no harm."""
+    deadline = time.monotonic() + timeout
+    wait = 1.0
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise NoAnswer(f"{client.srv_name}: no answer within {timeout:g} s")
+        try:
+            return call_once(spin, client, request, min(wait, left), alive)
+        except NoAnswer:
+            wait *= 2
+
+
 def await_service(spin, client, timeout: float, probe=None, alive=None) -> None:
     """Until ``client``'s server is there and has answered an idempotent ``probe``
     (repeated while unanswered: it does no work)."""

@@ -124,7 +124,9 @@ class Session:
         self.last_stamp = -1.0
         self.last_stamp_ns = -1
         self.last_actual = None  # actual positions of the newest tracking error
-        deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        # As deep as the controller's tracking_error writer (10 s at 1 kHz): a reader that falls
+        # behind under load keeps only its depth's newest samples.
+        deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._subs = []
@@ -197,6 +199,15 @@ class Session:
         except actions.NoAnswer as e:
             raise TimeoutError(str(e)) from None
 
+    def call_idempotent(self, client, request, timeout, bringup):
+        """A request that may be sent twice (parameter get/list/set of the same values)."""
+        from . import actions
+
+        try:
+            return actions.call_idempotent(self._spin, client, request, timeout, lambda: self._alive(bringup))
+        except actions.NoAnswer as e:
+            raise TimeoutError(str(e)) from None
+
     def wait_ready(self, bringup, timeout=60):
         """Until the sim, the controller's action server and the planner are up and the
         controller ticks."""
@@ -257,7 +268,7 @@ class Session:
             self.spin_until(cli.service_is_ready, timeout, f"{node_name}'s set_parameters", bringup)
             req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg()
                                                     for k, v in values.items()])
-            results = self.call(cli, req, timeout, bringup).results
+            results = self.call_idempotent(cli, req, timeout, bringup).results
         finally:
             self.node.destroy_client(cli)
         refused = [f"{k}: {r.reason}" for k, r in zip(values, results) if not r.successful]
@@ -276,15 +287,15 @@ class Session:
         try:
             self.spin_until(lambda: lc.service_is_ready() and gc.service_is_ready(), timeout,
                             f"the parameter services of {node_name}", bringup)
-            listed = self.call(lc, ListParameters.Request(), timeout, bringup).result.names
+            listed = self.call_idempotent(lc, ListParameters.Request(), timeout, bringup).result.names
             wanted = sorted(n for n in listed if n not in ("start_type_description_service",))
-            values = self.call(gc, GetParameters.Request(names=wanted), timeout, bringup).values
+            values = self.call_idempotent(gc, GetParameters.Request(names=wanted), timeout, bringup).values
             if len(values) != len(wanted):
                 # rclpy answers nothing at all if one of the names is declared but not set:
                 # ask one by one, and record those as None
                 values = []
                 for name in wanted:
-                    one = self.call(gc, GetParameters.Request(names=[name]), timeout, bringup).values
+                    one = self.call_idempotent(gc, GetParameters.Request(names=[name]), timeout, bringup).values
                     values.append(one[0] if one else None)
         finally:
             self.node.destroy_client(lc)
