@@ -80,6 +80,14 @@ COULOMB_WIDTH = 1e-2    # smooth sign of g': width as a share of the joint's max
 LIMIT_RTOL = 1e-6       # verification tolerance on every limit, relative
 VERIFY_PER_INTERVAL = 16
 MAX_BACKOFFS = 6
+# NLP kinds with jerk rows at the interval midpoints too: minmax's |jerk| rows sample its
+# objective, whose peak can lie inside an interval. The others have the jerk limit at the
+# knots only (both one-sided values; the energy's Simpson rule still uses the midpoint jerk):
+# fewer rows, and the verification on the fine resampling backs off an overshoot in between.
+JERK_MIDPOINT_KINDS = (CARTESIAN_MINMAX_JERK,)
+# minmax's |jerk| as w+ + w- with jerk = w+ - w-, 0 <= w+-, <= j_max: one equality row per
+# point and joint instead of two inequality rows (each with an IPOPT slack): a smaller KKT system.
+MINMAX_SPLIT = True
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                  "ipopt.max_iter": 3000, "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8,
                  "ipopt.constr_viol_tol": 1e-10, "expand": True,
@@ -300,7 +308,13 @@ def _options(kind, warm):
 
 def _nlp_key(kind, N, n, degree, torque, warm):
     opts = _options(kind, warm)
-    return (kind, int(N), int(n), int(degree), bool(torque), bool(warm), tuple(sorted(opts.items())))
+    return (kind, int(N), int(n), int(degree), bool(torque), bool(warm), _jerk_rows(kind, N), MINMAX_SPLIT,
+            tuple(sorted(opts.items())))
+
+
+def _jerk_rows(kind, N):
+    """Points with jerk rows: the knots from the left and the right (2N) [and the midpoints]."""
+    return (3 if kind in JERK_MIDPOINT_KINDS else 2) * N
 
 
 def _transcribe(kind, N, n, torque, path_functions, X=ca.SX):
@@ -362,25 +376,34 @@ def _transcribe(kind, N, n, torque, path_functions, X=ca.SX):
         Vi, Ai, Ui = rep(V[ii]), rep(Ac[ii]), rep(u)
         jerk.append(g1[ii, :] * Ui + 3 * g2[ii, :] * Vi * Ai + g3[ii, :] * Vi**3)
     jerk = ca.vertcat(*jerk)  # (3N, n): left | right | mid
-    jn = jerk * ca.repmat(ij, 3 * N, 1)
+    J = _jerk_rows(kind, N)  # jerk rows: left | right [| mid]
+    jn = jerk[:J, :] * ca.repmat(ij, J, 1)
     if kind == CARTESIAN_MIN_ENERGY:
         e = ca.sum2(jerk**2 * ca.repmat(R, 3 * N, 1))  # (3N, 1)
         f = ca.sum1(h / 6 * (e[:N] + e[N:2 * N] + 4 * e[2 * N:]))
     elif kind == CARTESIAN_MINMAX_JERK:
         z = X.sym("z")
-        wj = X.sym("w", 3 * N, n)
-        x += [ca.vec(wj), z]
-        wn = wj * ca.repmat(ij, 3 * N, 1)  # in units of the (backed-off) jerk limit
-        g += [ca.vec(wn - jn), ca.vec(wn + jn), ca.sum2(wj) - z]
-        lbg += [np.zeros(2 * 3 * N * n), np.full(3 * N, -np.inf)]
-        ubg += [np.full(2 * 3 * N * n, np.inf), np.zeros(3 * N)]
+        ijJ = ca.repmat(ij, J, 1)  # rows in units of the (backed-off) jerk limit
+        if MINMAX_SPLIT:
+            wp, wm = X.sym("wp", J, n), X.sym("wm", J, n)
+            x += [ca.vec(wp), ca.vec(wm), z]
+            g += [ca.vec((wp - wm) * ijJ - jn), ca.sum2(wp + wm) - z]
+            lbg += [np.zeros(J * n), np.full(J, -np.inf)]
+            ubg += [np.zeros(J * n), np.zeros(J)]
+        else:
+            wj = X.sym("w", J, n)
+            x += [ca.vec(wj), z]
+            wn = wj * ijJ
+            g += [ca.vec(wn - jn), ca.vec(wn + jn), ca.sum2(wj) - z]
+            lbg += [np.zeros(2 * J * n), np.full(J, -np.inf)]
+            ubg += [np.full(2 * J * n, np.inf), np.zeros(J)]
         f = z
     else:
         f = T
     if kind != CARTESIAN_MINMAX_JERK:  # minmax: |jerk| <= w <= j_max instead (fewer rows)
         g.append(ca.vec(jn))
-        lbg.append(-np.ones(3 * N * n))
-        ubg.append(np.ones(3 * N * n))
+        lbg.append(-np.ones(J * n))
+        ubg.append(np.ones(J * n))
     if free_T:
         x = [T] + x
     else:
@@ -396,8 +419,9 @@ def _new_solver(kind, N, n, torque, warm, path_functions, name, like=None):
     opts = _options(kind, warm)
     if like is not None:
         nlp, lbg, ubg, solver = like.nlp, like.lbg, like.ubg, like.solver
-        opts.update(grad_f=solver.get_function("nlp_grad_f"), jac_g=solver.get_function("nlp_jac_g"),
-                    hess_lag=solver.get_function("nlp_hess_l"))
+        opts.update(grad_f=solver.get_function("nlp_grad_f"), jac_g=solver.get_function("nlp_jac_g"))
+        if opts.get("ipopt.hessian_approximation", "exact") == "exact":
+            opts["hess_lag"] = solver.get_function("nlp_hess_l")
     else:
         nlp, lbg, ubg = _transcribe(kind, N, n, torque, path_functions)
     return _Solver(ca.nlpsol(name, "ipopt", nlp, opts), lbg, ubg, nlp)
@@ -568,6 +592,7 @@ class Section5Problem:
 
     # -- variables
 
+
     def _bounds(self, kind, scale):
         N, n = self.N, self.n
         inf = np.inf
@@ -582,8 +607,10 @@ class Section5Problem:
         ubx = [ub_s, ub_v, ub_a, np.full(N, inf)]
         if kind == CARTESIAN_MINMAX_JERK:
             # |jerk_i| <= w_i <= j_max_i (backed off): the jerk limit as a bound, not a row.
-            lbx += [np.zeros(n * 3 * N), [0.0]]
-            ubx += [np.repeat(self.lim.j * scale[self._n_state:], 3 * N), [inf]]  # w is (3N, n), by joint
+            J = _jerk_rows(kind, N)
+            nw = 2 if MINMAX_SPLIT else 1  # w+, w- | w, each (J, n) by joint
+            lbx += [np.zeros(nw * n * J), [0.0]]
+            ubx += [np.tile(np.repeat(self.lim.j * scale[self._n_state:], J), nw), [inf]]
         if kind == "min_time":
             lbx, ubx = [[1e-3]] + lbx, [[1e3]] + ubx
         return np.concatenate(lbx), np.concatenate(ubx)
@@ -605,15 +632,27 @@ class Section5Problem:
         if kind == CARTESIAN_MINMAX_JERK:  # |jerk| at left | right | mid of each interval, true path
             sm, vm, am, _ = _advance(s[:-1], v[:-1], a[:-1], u, T / N / 2)
             pts = [np.concatenate(z) for z in ((s[:-1], s[1:], sm), (v[:-1], v[1:], vm), (a[:-1], a[1:], am))]
-            w = np.abs(joint_samples(self.path, *pts, np.tile(u, 3))[3])  # (3N, n)
-            if traj is None:  # from the triangular profile: start the slacks inside |jerk| <= w <= j_max
-                w = np.maximum(w, np.minimum(w + W_MARGIN * self.lim.j, (1 - W_MARGIN) * self.lim.j))
-            w, z = w.ravel(order="F"), w.sum(axis=1).max()
-            if traj is not None and traj.ipopt.get("kind") == kind and traj.jerk.size == N:
-                # The neighbour's own slacks, time-scaled like its jerks (they match its multipliers).
-                w_old = traj.ipopt["x"][4 * N + 3:-1] * r**3
-                w, z = np.maximum(w, w_old), traj.ipopt["x"][-1] * r**3
-                z = max(z, w.reshape(n, 3 * N).sum(axis=0).max())
+            J = _jerk_rows(kind, N)
+            jk = joint_samples(self.path, *pts, np.tile(u, 3))[3][:J]  # (J, n)
+            hot = traj is not None and traj.ipopt.get("kind") == kind and traj.jerk.size == N
+            w = np.abs(jk)
+            if MINMAX_SPLIT:
+                if hot:  # the neighbour's own w+-, time-scaled like its jerks (they match its multipliers)
+                    w = traj.ipopt["x"][4 * N + 3:-1].reshape(2, n, J) * r**3
+                    wp, wm = w[0].T, w[1].T
+                else:  # w+- = max(+-jerk, 0) + a margin: inside their bounds where |jerk| < j_max
+                    d = np.clip(np.minimum(W_MARGIN * self.lim.j, (self.lim.j - w) / 2), 1e-6 * self.lim.j, None)
+                    wp, wm = np.maximum(jk, 0) + d, np.maximum(-jk, 0) + d
+                w, z = np.concatenate([wp.ravel(order="F"), wm.ravel(order="F")]), (wp + wm).sum(axis=1).max()
+            else:
+                if traj is None:  # from the triangular profile: start the slacks inside |jerk| <= w <= j_max
+                    w = np.maximum(w, np.minimum(w + W_MARGIN * self.lim.j, (1 - W_MARGIN) * self.lim.j))
+                w, z = w.ravel(order="F"), w.sum(axis=1).max()
+                if hot:
+                    # The neighbour's own slacks, time-scaled like its jerks (they match its multipliers).
+                    w_old = traj.ipopt["x"][4 * N + 3:-1] * r**3
+                    w, z = np.maximum(w, w_old), traj.ipopt["x"][-1] * r**3
+                    z = max(z, w.reshape(n, J).sum(axis=0).max())
             x += [w, [z]]
         if kind == "min_time":
             x = [[T]] + x
