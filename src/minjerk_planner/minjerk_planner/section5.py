@@ -81,13 +81,16 @@ LIMIT_RTOL = 1e-6       # verification tolerance on every limit, relative
 VERIFY_PER_INTERVAL = 16
 MAX_BACKOFFS = 6
 # NLP kinds with jerk rows at the interval midpoints too: minmax's |jerk| rows sample its
-# objective, whose peak can lie inside an interval. The others have the jerk limit at the
-# knots only (both one-sided values; the energy's Simpson rule still uses the midpoint jerk):
-# fewer rows, and the verification on the fine resampling backs off an overshoot in between.
-JERK_MIDPOINT_KINDS = (CARTESIAN_MINMAX_JERK,)
+# objective, whose peak can lie inside an interval; without them min_energy found other
+# (worse) local optima. Minimum time has the jerk limit at the knots only (both one-sided
+# values): fewer rows, and the verification backs off an overshoot in between.
+JERK_MIDPOINT_KINDS = (CARTESIAN_MINMAX_JERK, CARTESIAN_MIN_ENERGY)
 # minmax's |jerk| as w+ + w- with jerk = w+ - w-, 0 <= w+-, <= j_max: one equality row per
 # point and joint instead of two inequality rows (each with an IPOPT slack): a smaller KKT system.
 MINMAX_SPLIT = True
+# Kinds whose back-off re-solves start from the previous primal only (IPOPT's default barrier):
+# with its multipliers and mu near 0, minmax stalled for thousands of iterations.
+BACKOFF_COLD_KINDS = (CARTESIAN_MINMAX_JERK,)
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                  "ipopt.max_iter": 3000, "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8,
                  "ipopt.constr_viol_tol": 1e-10, "expand": True,
@@ -669,9 +672,9 @@ class Section5Problem:
 
     # -- solving
 
-    def _run(self, kind, T, warm, scale):
+    def _run(self, kind, T, warm, scale, multipliers=True):
         # Multipliers carry over only from a solve of the same NLP (same kind).
-        hot = warm is not None and warm.ipopt.get("kind") == kind and warm.jerk.size == self.N
+        hot = multipliers and warm is not None and warm.ipopt.get("kind") == kind and warm.jerk.size == self.N
         entry = self._solver(kind, hot)
         solver, lbg, ubg = entry.solver, entry.lbg, entry.ubg
         lbx, ubx = self._bounds(kind, scale)
@@ -694,7 +697,9 @@ class Section5Problem:
         scale = np.ones(self._n_state + self.n)
         total, iters = 0.0, 0
         for backoff in range(MAX_BACKOFFS + 1):
-            sol, status, it, el = self._run(kind, T, warm, scale)
+            # A back-off moves limits under the previous solution: its multipliers and IPOPT's warm
+            # start (mu near 0, on the bounds) would stall; its primal is still a good start.
+            sol, status, it, el = self._run(kind, T, warm, scale, backoff == 0 or kind not in BACKOFF_COLD_KINDS)
             total += el
             iters += it
             if status not in _SUCCESS:
