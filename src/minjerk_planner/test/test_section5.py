@@ -301,3 +301,17 @@ def test_planning_prebuild_is_what_plan_uses(line):
     built = s5._NLP_CACHE[s5._nlp_key("min_time", planning.SECTION5_INTERVALS, TABLE.n, degree, True, False)]
     problem, _ = planning._section5_problem(line, TABLE, None)
     assert problem.fit.degree == degree and problem._solver("min_time") is built
+
+
+def test_minmax_back_off_resolve_converges(line_problem):
+    """At 1.25 T_min the Section 6 line's minmax solution overshoots joint 4's acceleration
+    between the NLP's points; the back-off re-solve starts from that primal without its
+    multipliers (with them, IPOPT's warm start stalled for thousands of iterations)."""
+    T = 1.25 * line_problem.minimum_time().t_min
+    traj = line_problem.solve(MINMAX, T)
+    check_verified(line_problem, traj)
+    assert traj.backoffs >= 1
+    assert traj.iterations < 200, traj.iterations
+    # No worse than the energy optimum's own peak of sum |q'''| at the same T.
+    energy = line_problem.solve(ENERGY, T)
+    assert traj.cost <= line_problem.cost(energy, MINMAX) * (1 + 1e-9)
