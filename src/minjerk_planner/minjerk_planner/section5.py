@@ -19,7 +19,8 @@ Direct transcription: N intervals of equal length h = T / N, sigma''' constant
 on each (so sigma is a piecewise cubic, integrated exactly, and the triangular
 profile, the warm start, is exactly representable when N is a multiple of 4).
 Limits are imposed at the knots (with both one-sided jerks) and at the interval
-midpoints; the energy is integrated by Simpson's rule per interval.
+midpoints (minimum time: its jerk limit at the knots only); the energy is integrated
+by Simpson's rule per interval. minmax's |jerk| enters as w+ + w- with jerk = w+ - w-.
 
 The path enters the NLP as parameters, not constants, so one NLP per structure
 (kind, N, number of joints, torque model or not, series degree, warm-start
@@ -81,13 +82,11 @@ LIMIT_RTOL = 1e-6       # verification tolerance on every limit, relative
 VERIFY_PER_INTERVAL = 16
 MAX_BACKOFFS = 6
 # NLP kinds with jerk rows at the interval midpoints too: minmax's |jerk| rows sample its
-# objective, whose peak can lie inside an interval; without them min_energy found other
-# (worse) local optima. Minimum time has the jerk limit at the knots only (both one-sided
-# values): fewer rows, and the verification backs off an overshoot in between.
+# objective, whose peak can lie inside an interval (without them its cost came out 0.2 %
+# worse); min_energy keeps them too (not shown to pay there). Minimum time has the jerk limit
+# at the knots only (both one-sided values): fewer rows; the verification backs off an
+# overshoot in between.
 JERK_MIDPOINT_KINDS = (CARTESIAN_MINMAX_JERK, CARTESIAN_MIN_ENERGY)
-# minmax's |jerk| as w+ + w- with jerk = w+ - w-, 0 <= w+-, <= j_max: one equality row per
-# point and joint instead of two inequality rows (each with an IPOPT slack): a smaller KKT system.
-MINMAX_SPLIT = True
 # Kinds whose back-off re-solves start from the previous primal only (IPOPT's default barrier):
 # with its multipliers and mu near 0, minmax stalled for thousands of iterations.
 BACKOFF_COLD_KINDS = (CARTESIAN_MINMAX_JERK,)
@@ -107,7 +106,8 @@ IPOPT_KIND = {"min_time": {"ipopt.obj_scaling_factor": 100.0}}
 IPOPT_WARM = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
               "ipopt.warm_start_bound_push": 1e-8, "ipopt.warm_start_mult_bound_push": 1e-8,
               "ipopt.warm_start_slack_bound_push": 1e-8}
-# minmax: the initial |jerk| slacks sit this share of j_max above |jerk| (below j_max).
+# minmax, from the triangular profile: w+- start this share of j_max above max(+-jerk, 0)
+# (at most half the way to j_max).
 W_MARGIN = 0.1
 _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 _INFEASIBLE = ("Infeasible_Problem_Detected",)
@@ -311,7 +311,7 @@ def _options(kind, warm):
 
 def _nlp_key(kind, N, n, degree, torque, warm):
     opts = _options(kind, warm)
-    return (kind, int(N), int(n), int(degree), bool(torque), bool(warm), _jerk_rows(kind, N), MINMAX_SPLIT,
+    return (kind, int(N), int(n), int(degree), bool(torque), bool(warm), _jerk_rows(kind, N),
             tuple(sorted(opts.items())))
 
 
@@ -386,24 +386,18 @@ def _transcribe(kind, N, n, torque, path_functions, X=ca.SX):
         f = ca.sum1(h / 6 * (e[:N] + e[N:2 * N] + 4 * e[2 * N:]))
     elif kind == CARTESIAN_MINMAX_JERK:
         z = X.sym("z")
-        ijJ = ca.repmat(ij, J, 1)  # rows in units of the (backed-off) jerk limit
-        if MINMAX_SPLIT:
-            wp, wm = X.sym("wp", J, n), X.sym("wm", J, n)
-            x += [ca.vec(wp), ca.vec(wm), z]
-            g += [ca.vec((wp - wm) * ijJ - jn), ca.sum2(wp + wm) - z]
-            lbg += [np.zeros(J * n), np.full(J, -np.inf)]
-            ubg += [np.zeros(J * n), np.zeros(J)]
-        else:
-            wj = X.sym("w", J, n)
-            x += [ca.vec(wj), z]
-            wn = wj * ijJ
-            g += [ca.vec(wn - jn), ca.vec(wn + jn), ca.sum2(wj) - z]
-            lbg += [np.zeros(2 * J * n), np.full(J, -np.inf)]
-            ubg += [np.full(2 * J * n, np.inf), np.zeros(J)]
+        # |jerk| = w+ + w- with jerk = w+ - w-, 0 <= w+- <= j_max (bounds): one equality row per
+        # point and joint instead of two inequality rows, each with an IPOPT slack (a smaller
+        # KKT system). Rows in units of the (backed-off) jerk limit.
+        wp, wm = X.sym("wp", J, n), X.sym("wm", J, n)
+        x += [ca.vec(wp), ca.vec(wm), z]
+        g += [ca.vec((wp - wm) * ca.repmat(ij, J, 1) - jn), ca.sum2(wp + wm) - z]
+        lbg += [np.zeros(J * n), np.full(J, -np.inf)]
+        ubg += [np.zeros(J * n), np.zeros(J)]
         f = z
     else:
         f = T
-    if kind != CARTESIAN_MINMAX_JERK:  # minmax: |jerk| <= w <= j_max instead (fewer rows)
+    if kind != CARTESIAN_MINMAX_JERK:  # minmax: 0 <= w+- <= j_max instead
         g.append(ca.vec(jn))
         lbg.append(-np.ones(J * n))
         ubg.append(np.ones(J * n))
@@ -595,7 +589,6 @@ class Section5Problem:
 
     # -- variables
 
-
     def _bounds(self, kind, scale):
         N, n = self.N, self.n
         inf = np.inf
@@ -609,11 +602,10 @@ class Section5Problem:
         lbx = [lb_s, lb_v, lb_a, np.full(N, -inf)]
         ubx = [ub_s, ub_v, ub_a, np.full(N, inf)]
         if kind == CARTESIAN_MINMAX_JERK:
-            # |jerk_i| <= w_i <= j_max_i (backed off): the jerk limit as a bound, not a row.
-            J = _jerk_rows(kind, N)
-            nw = 2 if MINMAX_SPLIT else 1  # w+, w- | w, each (J, n) by joint
-            lbx += [np.zeros(nw * n * J), [0.0]]
-            ubx += [np.tile(np.repeat(self.lim.j * scale[self._n_state:], J), nw), [inf]]
+            # 0 <= w+-_i <= j_max_i (backed off): the jerk limit as bounds, not rows.
+            J = _jerk_rows(kind, N)  # w+, then w-, each (J, n) by joint
+            lbx += [np.zeros(2 * n * J), [0.0]]
+            ubx += [np.tile(np.repeat(self.lim.j * scale[self._n_state:], J), 2), [inf]]
         if kind == "min_time":
             lbx, ubx = [[1e-3]] + lbx, [[1e3]] + ubx
         return np.concatenate(lbx), np.concatenate(ubx)
@@ -636,26 +628,14 @@ class Section5Problem:
             sm, vm, am, _ = _advance(s[:-1], v[:-1], a[:-1], u, T / N / 2)
             pts = [np.concatenate(z) for z in ((s[:-1], s[1:], sm), (v[:-1], v[1:], vm), (a[:-1], a[1:], am))]
             J = _jerk_rows(kind, N)
-            jk = joint_samples(self.path, *pts, np.tile(u, 3))[3][:J]  # (J, n)
-            hot = traj is not None and traj.ipopt.get("kind") == kind and traj.jerk.size == N
-            w = np.abs(jk)
-            if MINMAX_SPLIT:
-                if hot:  # the neighbour's own w+-, time-scaled like its jerks (they match its multipliers)
-                    w = traj.ipopt["x"][4 * N + 3:-1].reshape(2, n, J) * r**3
-                    wp, wm = w[0].T, w[1].T
-                else:  # w+- = max(+-jerk, 0) + a margin: inside their bounds where |jerk| < j_max
-                    d = np.clip(np.minimum(W_MARGIN * self.lim.j, (self.lim.j - w) / 2), 1e-6 * self.lim.j, None)
-                    wp, wm = np.maximum(jk, 0) + d, np.maximum(-jk, 0) + d
-                w, z = np.concatenate([wp.ravel(order="F"), wm.ravel(order="F")]), (wp + wm).sum(axis=1).max()
-            else:
-                if traj is None:  # from the triangular profile: start the slacks inside |jerk| <= w <= j_max
-                    w = np.maximum(w, np.minimum(w + W_MARGIN * self.lim.j, (1 - W_MARGIN) * self.lim.j))
-                w, z = w.ravel(order="F"), w.sum(axis=1).max()
-                if hot:
-                    # The neighbour's own slacks, time-scaled like its jerks (they match its multipliers).
-                    w_old = traj.ipopt["x"][4 * N + 3:-1] * r**3
-                    w, z = np.maximum(w, w_old), traj.ipopt["x"][-1] * r**3
-                    z = max(z, w.reshape(n, J).sum(axis=0).max())
+            if traj is not None and traj.ipopt.get("kind") == kind and traj.jerk.size == N:  # the neighbour's own w+-, time-scaled like its jerks (they match its multipliers)
+                w = traj.ipopt["x"][4 * N + 3:-1].reshape(2, n, J) * r**3
+                wp, wm = w[0].T, w[1].T
+            else:  # w+- = max(+-jerk, 0) + a margin: inside their bounds where |jerk| < j_max
+                jk = joint_samples(self.path, *pts, np.tile(u, 3))[3][:J]  # (J, n)
+                d = np.clip(np.minimum(W_MARGIN * self.lim.j, (self.lim.j - np.abs(jk)) / 2), 1e-6 * self.lim.j, None)
+                wp, wm = np.maximum(jk, 0) + d, np.maximum(-jk, 0) + d
+            w, z = np.concatenate([wp.ravel(order="F"), wm.ravel(order="F")]), (wp + wm).sum(axis=1).max()
             x += [w, [z]]
         if kind == "min_time":
             x = [[T]] + x
