@@ -109,17 +109,7 @@ class Trajectory:
         after = tq >= self.times[-1]
         if K > 1:
             k = np.clip(np.searchsorted(self.times, tq, side="right") - 1, 0, K - 2)
-            tau = (tq - self.times[k])[:, None]
-            c = self._coef[k]  # (m, 6, n)
-            q = c[:, 5]
-            for j in (4, 3, 2, 1, 0):
-                q = q * tau + c[:, j]
-            qd = c[:, 5] * 5.0
-            for j in (4, 3, 2, 1):
-                qd = qd * tau + c[:, j] * j
-            qdd = c[:, 5] * 20.0
-            for j, f in ((4, 12.0), (3, 6.0), (2, 2.0)):
-                qdd = qdd * tau + c[:, j] * f
+            q, qd, qdd = self.derivatives_at(k, tq - self.times[k], jerk=False)
         else:
             q = np.broadcast_to(self.positions[0], (len(tq), self.n)).copy()
             qd = np.zeros_like(q)
@@ -153,9 +143,9 @@ class Trajectory:
         out = basis.dot(self._coef[k])  # the same product as ``@``, with less call overhead
         return DesiredState(out[0], out[1], out[2])
 
-    def derivatives_at(self, segment, tau):
-        """Position, velocity, acceleration and jerk (each (m, n)) at local times ``tau``
-        (m,) within segments ``segment`` (m,) (indices into the knots), vectorised."""
+    def derivatives_at(self, segment, tau, jerk: bool = True):
+        """Position, velocity, acceleration and (``jerk``) jerk, each (m, n), at local times
+        ``tau`` (m,) within segments ``segment`` (m,) (indices into the knots), vectorised."""
         c = self._coef[segment]  # (m, 6, n)
         x = np.asarray(tau, dtype=float)[:, None]
         q = c[:, 5]
@@ -167,6 +157,8 @@ class Trajectory:
         qdd = c[:, 5] * 20.0
         for j, f in ((4, 12.0), (3, 6.0), (2, 2.0)):
             qdd = qdd * x + c[:, j] * f
+        if not jerk:
+            return q, qd, qdd
         qddd = (c[:, 5] * 60.0 * x + c[:, 4] * 24.0) * x + c[:, 3] * 6.0
         return q, qd, qdd, qddd
 
