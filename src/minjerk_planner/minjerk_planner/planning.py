@@ -49,6 +49,7 @@ and vias their pieces' breaks (``with_breakpoints``): a sample closer than
 """
 from __future__ import annotations
 
+import contextlib
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -88,6 +89,24 @@ _LIMIT_NAMES = ("velocity", "acceleration", "jerk", "effort")
 
 class PlanningError(ValueError):
     """A request that cannot be planned; the message says what and why."""
+
+
+@contextlib.contextmanager
+def _as_planning_error():
+    """Bad input found inside the planners (a ValueError, boundary.Infeasible among them)
+    reaches the caller as a PlanningError with the planner's reason."""
+    try:
+        yield
+    except PlanningError:
+        raise
+    except ValueError as e:
+        raise PlanningError(str(e)) from None
+
+
+def _check_above_t_min(duration: float, t_min: float, what: str) -> None:
+    if duration < t_min * (1 - 1e-9):
+        raise PlanningError(f"duration {duration:.6g} s is below T_min = {t_min:.6g} s, the shortest {what} that "
+                            "keeps every joint within its velocity, acceleration and jerk limits")
 
 
 @dataclass
@@ -618,17 +637,14 @@ def _plan_beyond(kind, q0, qd0, qdd0, via_q, qf, duration, dt, table, configurat
     tmin_j = np.empty(0)
     if duration > 0:
         check_sample_count(duration, dt)
-    try:
+    with _as_planning_error():
         if via_q.size:
             P = np.vstack([q0, via_q, qf])
             start = x0 if moving else None
             vp = via_planning.plan(kind, P, lim, start=start)  # the shortest total
             tmin = float(vp.duration)
             if duration > 0:
-                if duration < tmin * (1 - 1e-9):
-                    raise PlanningError(
-                        f"duration {duration:.6g} s is below T_min = {tmin:.6g} s, the shortest total through "
-                        "these vias that keeps every joint within its velocity, acceleration and jerk limits")
+                _check_above_t_min(duration, tmin, "total through these vias")
                 vp = via_planning.plan(kind, P, lim, start=start, duration=duration)
             _, keep = via_planning._dedupe(P)
             times = vp.via_times[np.cumsum(keep) - 1]
@@ -636,18 +652,10 @@ def _plan_beyond(kind, q0, qd0, qdd0, via_q, qf, duration, dt, table, configurat
             poly = vp.trajectory
         else:
             tmin = float(boundary.t_min(kind, x0, x1, lim))
-            if duration > 0 and duration < tmin * (1 - 1e-9):
-                raise PlanningError(
-                    f"duration {duration:.6g} s is below T_min = {tmin:.6g} s, the shortest time from this start "
-                    "state that keeps every joint within its velocity, acceleration and jerk limits")
+            if duration > 0:
+                _check_above_t_min(duration, tmin, "time from this start state")
             poly = boundary.plan(kind, x0, x1, lim, duration or None)
             tmin_j = _per_joint_t_min(kind, x0, x1, lim)
-    except boundary.Infeasible as e:
-        raise PlanningError(str(e)) from None
-    except ValueError as e:
-        if isinstance(e, PlanningError):
-            raise
-        raise PlanningError(str(e)) from None
     traj = PiecewiseTrajectory(kind, poly)
     T = traj.T
     check_sample_count(T, dt)
@@ -693,21 +701,12 @@ def plan_waypoints(waypoints, table, kind: str = profiles.MIN_ENERGY, duration: 
         _check_limits(f"waypoint {k + 1}", q, table)
     if d > 0:
         check_sample_count(d, dt)
-    try:
+    with _as_planning_error():
         shortest = time_parameterize(P, _limits(table), kind)
         tp = shortest
         if d > 0:
-            if d < shortest.duration * (1 - 1e-9):
-                raise PlanningError(
-                    f"duration {d:.6g} s is below T_min = {shortest.duration:.6g} s, the shortest total through "
-                    "these waypoints that keeps every joint within its velocity, acceleration and jerk limits")
+            _check_above_t_min(d, shortest.duration, "total through these waypoints")
             tp = time_parameterize(P, _limits(table), kind, duration=d)
-    except boundary.Infeasible as e:
-        raise PlanningError(str(e)) from None
-    except ValueError as e:
-        if isinstance(e, PlanningError):
-            raise
-        raise PlanningError(str(e)) from None
     traj = PiecewiseTrajectory(kind, tp.trajectory)
     T = traj.T
     check_sample_count(T, dt)
