@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 from minjerk_planner import cartesian as cart
 from minjerk_planner import kinematics as kin
 from minjerk_planner.cartesian import CARTESIAN_KINDS
-from minjerk_planner.path import CartesianPath
+from minjerk_planner.path import CartesianPath, check_start
 from minjerk_planner.profiles import Samples, minmax_jerk
 from minjerk_planner.trajectory import PathTrajectory, TriangularLaw, ConstantVelocityLaw
 from puma_description import load_table
@@ -84,29 +84,6 @@ def legacy_segment(T_start, T_goal):
     return pose, float(np.linalg.norm(p1 - p0))
 
 
-def _setup(T_start, T_goal, q_start, table, configuration):
-    T0 = kin.check_pose(T_start, "T_start")
-    T1 = kin.check_pose(T_goal, "T_goal")
-    q_start = np.asarray(q_start, dtype=float).reshape(6)
-    if not np.all(np.isfinite(q_start)):
-        raise ValueError("q_start contains NaN or infinity")
-    conf = (kin.configuration_of(q_start, table) if configuration is None
-            else kin.parse_configuration(configuration))
-    Tq = kin.fkine(q_start, table)
-    e_p = np.linalg.norm(Tq[:3, 3] - T0[:3, 3])
-    e_R = np.abs(Tq[:3, :3] - T0[:3, :3]).max()
-    if e_p > 1e-6 or e_R > 1e-6:
-        raise ValueError(f"q_start does not reach T_start (position error {e_p:.3g} m, "
-                         f"rotation error {e_R:.3g}); pass the start pose's joint angles")
-    if not kin.within_limits(q_start, table):
-        raise kin.IKError("q_start is outside the joint limits")
-    q_conf = kin.ikine_all(T0, table, q_ref=q_start)[0][kin.CONFIGURATIONS.index(conf)]
-    if np.abs(kin.wrap_angle(q_conf - q_start)).max() > 1e-4:
-        raise ValueError(f"q_start is in configuration {kin.configuration_of(q_start, table)}, "
-                         f"not the requested {conf}")
-    return T0, T1, q_start, conf
-
-
 def _line_ik(pose, sigma, table, conf, q_start, p0, p1):
     s_all = np.concatenate([np.linspace(0.0, 1.0, CHECK_POINTS), sigma])
     order = np.argsort(s_all, kind="stable")
@@ -129,7 +106,7 @@ def _line_ik(pose, sigma, table, conf, q_start, p0, p1):
 
 def legacy_samples(kind, T_start, T_goal, q_start, T, t, table, configuration=None) -> Samples:
     _check_kind(kind)
-    T0, T1, q_start, conf = _setup(T_start, T_goal, q_start, table, configuration)
+    T0, T1, q_start, conf = check_start(T_start, T_goal, q_start, table, configuration)  # validation is not under test
     sigma, sd, sdd, sddd = legacy_path_parameter(kind, T, t)
     pose, _ = legacy_segment(T0, T1)
     q = _line_ik(pose, sigma, table, conf, q_start, T0[:3, 3], T1[:3, 3])
