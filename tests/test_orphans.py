@@ -64,6 +64,22 @@ def none_left_after(pids, seconds=5.0) -> list:
     return left
 
 
+def sigkill_leaves_no_node(p, pids) -> None:
+    """SIGKILL the launcher ``p``; none of its nodes ``pids`` may outlive it by 5 s."""
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait(5)
+    left = none_left_after(pids)
+    assert not left, f"orphans after 5 s: {left}"
+
+
+def reap(p, out: str) -> None:
+    """Whatever the test's outcome: no node of ``out``'s pids and not ``p`` left running."""
+    for pid in node_pids(out).values():
+        if alive(pid):
+            os.kill(pid, signal.SIGKILL)
+    p.kill()
+
+
 def test_sigkill_of_bringup_leaves_no_node(ros_domain):
     p = subprocess.Popen([MINJERK, "bringup", "--plant", "ideal"], stdout=subprocess.PIPE,
                          stderr=subprocess.STDOUT, text=True, start_new_session=True)
@@ -74,15 +90,9 @@ def test_sigkill_of_bringup_leaves_no_node(ros_domain):
         assert set(pids) == NODES, out
         time.sleep(3)   # the nodes are up and spinning
         assert all(alive(x) for x in pids.values()), out
-        os.kill(p.pid, signal.SIGKILL)
-        p.wait(5)
-        left = none_left_after(pids)
-        assert not left, f"orphans after 5 s: {left}"
+        sigkill_leaves_no_node(p, pids)
     finally:
-        for pid in node_pids(locals().get("out", "")).values():
-            if alive(pid):
-                os.kill(pid, signal.SIGKILL)
-        p.kill()
+        reap(p, locals().get("out", ""))
 
 
 def test_sigkill_of_reproduce_leaves_no_node_and_a_readable_recording(ros_domain, tmp_path):
@@ -94,15 +104,9 @@ def test_sigkill_of_reproduce_leaves_no_node_and_a_readable_recording(ros_domain
         assert set(pids) == NODES, out
         time.sleep(6.0)   # the graph comes up, then resets, plans, moves: the recording grows
         assert p.poll() is None, out + p.stdout.read()
-        os.kill(p.pid, signal.SIGKILL)
-        p.wait(5)
-        left = none_left_after(pids)
-        assert not left, f"orphans after 5 s: {left}"
+        sigkill_leaves_no_node(p, pids)
     finally:
-        for pid in node_pids(locals().get("out", "")).values():
-            if alive(pid):
-                os.kill(pid, signal.SIGKILL)
-        p.kill()
+        reap(p, locals().get("out", ""))
     summary, msgs = wait_readable(tmp_path / "recording.mcap")
     topics = {t for t, _, _ in msgs}
     assert {"/joint_states", "/robot_description", "/diagnostics"} <= topics, topics

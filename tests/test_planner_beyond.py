@@ -43,14 +43,18 @@ def _call(node, cli, req, timeout=60.0):
     raise AssertionError("no response to three requests")
 
 
-def plan_motion(node, **fields):
-    from minjerk_interfaces.srv import PlanMotion
-
-    cli = _client(node, PlanMotion, "/minjerk_planner/plan_motion")
-    req = PlanMotion.Request()
+def _request(node, srv_type, name, fields):
+    cli = _client(node, srv_type, name)
+    req = srv_type.Request()
     for k, v in fields.items():
         setattr(req, k, v)
     return _call(node, cli, req)
+
+
+def plan_motion(node, **fields):
+    from minjerk_interfaces.srv import PlanMotion
+
+    return _request(node, PlanMotion, "/minjerk_planner/plan_motion", fields)
 
 
 def arrays(traj):
@@ -133,11 +137,7 @@ def waypoint_msg(P, names=NAMES):
 def time_parameterize(node, **fields):
     from minjerk_interfaces.srv import TimeParameterize
 
-    cli = _client(node, TimeParameterize, "/minjerk_planner/time_parameterize")
-    req = TimeParameterize.Request()
-    for k, v in fields.items():
-        setattr(req, k, v)
-    return _call(node, cli, req)
+    return _request(node, TimeParameterize, "/minjerk_planner/time_parameterize", fields)
 
 
 def test_a_20_waypoint_path_via_time_parameterize(planner, rclpy_node, table):
