@@ -126,15 +126,15 @@ def test_desired_state_answers_during_a_motion(arm):
     assert c.result(gh).result.error_code == 0
 
 
-def test_a_goal_planned_from_the_desired_state_ahead_takes_over_without_a_jump(arm):
-    c = arm("ideal")
-    p1 = planned(Q0, Q0 + 0.5, duration=3.0)
+def _splice_at_a_stamp_ahead(c, margin_ns):
+    """One try of the replanning protocol: a first goal, mid-motion a second one planned from
+    the DesiredState at now + margin, stamped there. Returns everything the checks need."""
+    p1 = planned(Q0, Q0 + 0.5, duration=6.0)
     g1 = c.send(trajectory_msg(p1), kind="min_energy")
     c.wait(lambda: len(g1.feedback) > 1 and g1.feedback[-1].trajectory_time > 1.0, 30, "mid-motion")
     f = g1.feedback[-1]
     t1 = to_ns(f.header.stamp) - int(round(f.trajectory_time * 1e9))  # the first goal's t = 0
-    # the lockstep sim runs faster than real time: the stamp needs a margin for planning and sending
-    ts = to_ns(desired_state(c).stamp) + 600_000_000
+    ts = to_ns(desired_state(c).stamp) + margin_ns
     x = desired_state(c, ts)
     assert x.success and x.moving
     k_ts = (ts - t1) // 1_000_000
@@ -151,6 +151,22 @@ def test_a_goal_planned_from_the_desired_state_ahead_takes_over_without_a_jump(a
         pt.velocities, pt.accelerations = s.qd[k].tolist(), s.qdd[k].tolist()
     g2 = c.send(msg, kind="min_energy")
     r1, r2 = c.result(g1).result, c.result(g2, timeout=120).result
+    return p1, t1, ts, tr, r1, r2
+
+
+def test_a_goal_planned_from_the_desired_state_ahead_takes_over_without_a_jump(arm):
+    c = arm("ideal")
+    # The lockstep sim runs faster than real time, so the stamp needs a margin for planning
+    # and sending; a loaded machine can take longer than the margin. A goal that arrives after
+    # its stamp is refused (OLD_HEADER_TIMESTAMP, the first goal runs on): that is the
+    # protocol working, so try again with twice the margin, from rest at Q0.
+    for margin_ns in (600_000_000, 1_200_000_000, 2_400_000_000):
+        p1, t1, ts, tr, r1, r2 = _splice_at_a_stamp_ahead(c, margin_ns)
+        if r2.error_code != r2.OLD_HEADER_TIMESTAMP:
+            break
+        assert r1.error_code == r1.SUCCESSFUL, r1.error_string
+        print(f"the second goal arrived after its stamp (margin {margin_ns / 1e9:.1f} s): {r2.error_string}")
+        c.reset()
     assert r1.error_code == r1.PREEMPTED and to_ns(r1.summary.header.stamp) == ts, r1.error_string
     assert r2.error_code == r2.SUCCESSFUL, r2.error_string
     by = {to_ns(m.header.stamp): m for m in c.errors}
