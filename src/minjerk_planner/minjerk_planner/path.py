@@ -21,9 +21,11 @@ them). The grid's spacing is a third of the difference step, so the stencil
 points of every grid point are grid points: the derivatives on the grid
 (``grid``) cost no further IK.
 
-Derivatives are 4th-order central differences in ``s`` with step
-``FD_STEP`` (points ``s + k h``, ``|k| <= 3``, the line extended by ``3 h``
-beyond its ends for them): truncation O(h^4), round-off ~1e-16 / h^k.
+Derivatives are central differences in ``s`` with step ``FD_STEP`` (points
+``s + k h``, ``|k| <= 3``, the line extended by ``3 h`` beyond its ends for
+them): g' and g'' of 6th order, g''' of 4th; round-off ~1e-16 / h^k. g' and g''
+must agree with g far below 1e-9: a controller that interpolates (q, q', q'')
+samples a fraction of a millisecond apart reads their disagreement as jerk.
 Evaluation works in chunks of ``CHUNK`` points so the working memory stays
 bounded for any number of points.
 """
@@ -232,9 +234,10 @@ def _wrap_small(x):
 
 
 def _stencil(d, h):
-    """g', g'', g''' from ``d[3 + m] = g(s + m h) - g(s)``, m = -3..3 (4th-order central differences)."""
+    """g', g'', g''' from ``d[3 + m] = g(s + m h) - g(s)``, m = -3..3: central differences
+    of 6th order for g' and g'' (all seven points), of 4th order for g'''."""
     m3, m2, m1, _, p1, p2, p3 = d
-    g1 = (-p2 + 8 * p1 - 8 * m1 + m2) / (12 * h)
-    g2 = (-p2 + 16 * p1 + 16 * m1 - m2) / (12 * h**2)
+    g1 = (p3 - 9 * p2 + 45 * p1 - 45 * m1 + 9 * m2 - m3) / (60 * h)
+    g2 = (2 * p3 - 27 * p2 + 270 * p1 + 270 * m1 - 27 * m2 + 2 * m3) / (180 * h**2)
     g3 = (-p3 + 8 * p2 - 13 * p1 + 13 * m1 - 8 * m2 + m3) / (8 * h**3)
     return g1, g2, g3

@@ -21,8 +21,8 @@ CARTESIAN_TRIANGULAR = "cartesian_triangular"
 
 
 # ------------------------------------------------------------------------------------------ the oracle
-# Central-difference step in sigma for g', g'', g''' (4th-order stencils over
-# sigma +- 3h; the line is extended by 3h beyond its ends for them). See
+# Central-difference step in sigma for g', g'', g''' (stencils of 6th, 6th and 4th order
+# over sigma +- 3h; the line is extended by 3h beyond its ends for them). See
 # cartesian_samples for the accuracy.
 FD_STEP = 2.5e-3
 # The whole segment is also checked on this many sigma points (plus the
@@ -126,8 +126,10 @@ def _ik_derivatives(pose, sigma, q, table, conf):
                           "derivative stencil) leaves the reach: the goal or start is at the reach boundary")
     g = q + kin.wrap_angle(q_all[..., i, :] - q)  # same 2 pi branch as q
     m3, m2, m1, _, p1, p2, p3 = g
-    g1 = (-p2 + 8 * p1 - 8 * m1 + m2) / (12 * h)
-    g2 = (-p2 + 16 * p1 - 30 * q + 16 * m1 - m2) / (12 * h**2)
+    # g', g'' of 6th order as the path's (since issue 11: the 4th-order g' disagreed with g by
+    # ~3e-10, which a controller's interpolation of samples 0.2 ms apart read as jerk).
+    g1 = (p3 - 9 * p2 + 45 * p1 - 45 * m1 + 9 * m2 - m3) / (60 * h)
+    g2 = (2 * p3 - 27 * p2 + 270 * p1 - 490 * q + 270 * m1 - 27 * m2 + 2 * m3) / (180 * h**2)
     g3 = (-p3 + 8 * p2 - 13 * p1 + 13 * m1 - 8 * m2 + m3) / (8 * h**3)
     return g1, g2, g3
 
@@ -185,10 +187,10 @@ def legacy_ulp(q):
 def roundoff(q, law_values):
     """Bound of the legacy's round-off in (qd, qdd, qddd): its stencil values were formed as the
     absolute angle plus a wrapped difference, so each carries ~1 ulp of |q|, amplified by the
-    difference coefficients (sum |c| / (12 h), 64 / (12 h^2), 44 / (8 h^3)) and the chain rule."""
+    difference coefficients (sum |c|: 110 / (60 h), 1088 / (180 h^2), 44 / (8 h^3)) and the chain rule."""
     e = legacy_ulp(q)
     h = FD_STEP
-    e1, e2, e3 = e * 18 / (12 * h), e * 64 / (12 * h**2), e * 44 / (8 * h**3)
+    e1, e2, e3 = e * 110 / (60 * h), e * 1088 / (180 * h**2), e * 44 / (8 * h**3)
     _, sd, sdd, sddd = (np.abs(x)[:, None] for x in law_values)
     return (e1 * sd, e2 * sd**2 + e1 * sdd, e3 * sd**3 + 3 * e2 * sd * sdd + e1 * sddd)
 
@@ -254,9 +256,10 @@ def check_against_legacy(kind, T0, T1, q0, table, t, full_t_min=False):
     assert tmin == per_joint.max()
     if full_t_min:
         # Today's T_min (4001 samples at T = 1) misses the peaks between its samples and at the
-        # ends: ours is the same up to that sampling error, and never below it.
+        # ends: ours is the same up to that sampling error, and never below it but for the
+        # legacy's round-off (its 6th-order g'' on absolute angles: 4e-12 relative measured).
         old_tmin, old_per_joint = legacy_t_min(kind, T0, T1, q0, table)
-        assert np.all(per_joint >= old_per_joint * (1 - 1e-12))
+        assert np.all(per_joint >= old_per_joint * (1 - 1e-10))
         # (constant velocity: its peaks are at the ends, which today's grid misses by 1/4000 of T)
         np.testing.assert_allclose(per_joint, old_per_joint, rtol=1e-3)
         return tmin, old_tmin
