@@ -13,4 +13,4 @@ minjerk_planner:
     max_waypoints: 50         # most waypoints per time_parameterize request (2..100); bounds its cost
     replan_lead: 0.6          # s of sim time: a goal executed while one runs takes over this far ahead, from the controller's desired state
     execute_timeout: 10.0     # s; how long `execute` waits for the controller to accept or refuse a goal
-    prebuild_section5: false  # read-only; true = build the Section 5 solvers at start-up in a background thread (first such request fast; several s of one core)
+    prebuild_section5: false  # read-only; true = build the Section 5 solvers at start-up in a background thread (the first such request does not pay for the build)

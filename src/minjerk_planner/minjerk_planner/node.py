@@ -109,7 +109,7 @@ SCHEMA = (
           range=(0.0, 600.0), exclusive_min=True),
     Param("prebuild_section5", False, "Build the Section 5 solvers (cartesian_minmax_jerk, cartesian_min_energy, "
           "their minimum time) in a background thread at start-up, so that the first such request does not "
-          "pay for them; it costs several seconds of one core at start-up. Not set: built on first use.",
+          "pay for them (the build time is in bench/README.md). Not set: built on first use.",
           read_only=True),
 )
 

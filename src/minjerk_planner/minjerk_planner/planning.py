@@ -44,8 +44,11 @@ Sample times (``sample_times``): ``N = ceil(T / dt - SAMPLE_EPS) + 1`` samples
 the last exactly at ``T`` (so the last interval lies in
 ``[SAMPLE_EPS dt, (1 + SAMPLE_EPS) dt)``). ``minmax_jerk`` adds its switch
 times T/4 and 3T/4, the Section 5 kinds their solver's knots, moving starts
-and vias their pieces' breaks (``with_breakpoints``): a sample closer than
-``SAMPLE_EPS dt`` to one is moved onto it, else the knot is inserted.
+and vias their pieces' breaks (``with_breakpoints``): the interior sample
+nearest to one, when closer than ``BREAK_MERGE dt``, is moved onto it, else the
+knot is inserted (no interval shorter than that between a break and a regular
+sample: the controller's quintic interpolation turns the round-off of two
+positions a few microseconds apart into a jerk of thousands of rad/s^3).
 """
 from __future__ import annotations
 
@@ -74,6 +77,8 @@ MAX_SAMPLES = 50_000
 MAX_VIAS = 100
 # Sample-count rule tolerance, in sample periods (see the module docstring).
 SAMPLE_EPS = 1e-3
+# A break (switch time, solver knot) this close to a sample, in sample periods, moves it.
+BREAK_MERGE = 0.2
 # The fine resampling of every returned trajectory (plus its knots and samples).
 VERIFY_POINTS = 2001
 # Allowed relative overshoot on that resampling: closed-form and root-based peaks are
@@ -240,8 +245,8 @@ def with_breakpoints(t: np.ndarray, breaks, dt: float) -> np.ndarray:
     Between its switches the bang-bang jerk profile is one cubic, so a quintic
     Hermite interpolation of (q, q', q'') between samples (as the controller
     does) reproduces it exactly at any sample period once the switches are knots.
-    An interior sample within ``SAMPLE_EPS dt`` of a switch is moved onto it
-    (no near-duplicate knots); otherwise the switch is inserted.
+    The nearest interior sample within ``BREAK_MERGE dt`` of a switch is moved onto
+    it (one switch per sample: the nearest); otherwise the switch is inserted.
     """
     t = t.copy()
     b = np.asarray(breaks, dtype=float).reshape(-1)
@@ -250,7 +255,14 @@ def with_breakpoints(t: np.ndarray, breaks, dt: float) -> np.ndarray:
     # The nearest sample of each break (t is sorted), all breaks at once.
     j = np.clip(np.searchsorted(t, b), 1, t.size - 1)
     k = np.where(np.abs(t[j - 1] - b) <= np.abs(t[j] - b), j - 1, j)
-    move = (k > 0) & (k < t.size - 1) & (np.abs(t[k] - b) <= SAMPLE_EPS * dt)
+    d = np.abs(t[k] - b)
+    move = (k > 0) & (k < t.size - 1) & (d <= BREAK_MERGE * dt)
+    # Of the breaks that would move one sample, only the nearest does.
+    order = np.lexsort((d, k))
+    first = np.r_[True, k[order][1:] != k[order][:-1]]
+    nearest = np.zeros(b.size, dtype=bool)
+    nearest[order[first]] = True
+    move &= nearest
     t[k[move]] = b[move]
     missing = b[~move & (t[k] != b)]
     return np.sort(np.concatenate([t, missing])) if missing.size else t
@@ -607,7 +619,7 @@ def prebuild_section5(table, kinds=SECTION5_KINDS) -> float:
 
 
 def _section5_problem(path, table, weights):
-    """The problem of this path and R (its fit and minimum-time solution), kept for the next
+    """The problem of this path and R (its path functions and minimum-time solution), kept for the next
     request on the same path; the NLP solvers are shared by all paths (section5.shared_solver).
     Each problem has its own lock (one solve at a time)."""
     from . import section5
@@ -808,8 +820,15 @@ def _finish(p: MotionPlan, table, knots, effort, direction=None, rtol=LIMIT_RTOL
             score = rows.max(axis=1)
         li, j = np.unravel_index(np.argmax(score), score.shape)
         k = int(np.argmax(rows[li, :, j]))
-        p.binding_limit = (_describe(table, int(j), _LIMIT_NAMES[li], t[k])
-                           + f" ({rows[li, k, j]:.6f} of its limit)")
+        at, share = t[k], rows[li, k, j]
+        if li < 3 and not velocity_only:  # a kinematic peak between two resampling points: zoom in
+            tz = np.linspace(t[max(k - 1, 0)], t[min(k + 1, t.size - 1)], 201)
+            rz = p.trajectory.at_time(tz)
+            xz = np.abs((rz.qd, rz.qdd, rz.qddd)[li][:, j]) / caps[li][j]
+            if xz.max() > share:
+                at, share = tz[int(np.argmax(xz))], xz.max()
+        p.binding_limit = _describe(table, int(j), _LIMIT_NAMES[li], at) + f" ({share:.6f} of its limit)"
+
     return p
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from minjerk_planner import kinematics as kin
-from minjerk_planner.planning import (KINDS, MAX_SAMPLES, SAMPLE_EPS, SECTION5_INTERVALS, SECTION5_KINDS,
+from minjerk_planner.planning import (BREAK_MERGE, KINDS, MAX_SAMPLES, SAMPLE_EPS, SECTION5_INTERVALS, SECTION5_KINDS,
                                       MotionRequest, PlanningError, plan, sample_count, sample_times)
 from puma_description import load_table
 
@@ -109,12 +109,16 @@ def test_sample_count_rule(T, dt):
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_same_duration_same_count(table, q0, kind):
-    counts = {plan(request(q0, kind, duration=T, dt=0.001), table).time.size
-              for T in (1.8, 1.8 * (1 + 1e-12), 1.8 + 1e-13, 1.8 - 1e-13)}
+    plans = [plan(request(q0, kind, duration=T, dt=0.001), table)
+             for T in (1.8, 1.8 * (1 + 1e-12), 1.8 + 1e-13, 1.8 - 1e-13)]
+    counts = {p.time.size for p in plans}
     if kind in SECTION5_KINDS:
-        # The solver's knots T k / N are samples too: those off the 1 ms grid are inserted.
-        k = np.arange(1, SECTION5_INTERVALS)
-        off = np.abs(1.8 * k / SECTION5_INTERVALS * 1000 - np.round(1.8 * k / SECTION5_INTERVALS * 1000)) > 1e-6
+        # The solver's N - 1 inner knots are samples too: those not within BREAK_MERGE dt of a
+        # 1 ms sample are inserted (the others move that sample onto them).
+        knots = plans[0].trajectory.law.source.knots[1:-1]
+        assert knots.size == SECTION5_INTERVALS - 1
+        off = np.abs(knots * 1000 - np.round(knots * 1000)) > BREAK_MERGE
+        assert np.diff(plans[0].time)[:-1].min() >= BREAK_MERGE * 0.001 * (1 - 1e-9)
         assert counts == {1801 + int(off.sum())}
     else:
         assert counts == {1801}  # minmax_jerk: T/4 and 3T/4 fall on samples (moved onto them)
@@ -126,9 +130,9 @@ def test_switch_times_are_knots_without_near_duplicates(table, q0):
         T = p.duration
         for b in (T / 4, 3 * T / 4):
             assert np.min(np.abs(p.time - b)) == 0.0
-        assert np.diff(p.time).min() >= SAMPLE_EPS * dt * (1 - 1e-9)
+        assert np.diff(p.time)[:-1].min() >= BREAK_MERGE * dt * (1 - 1e-9)
         assert p.time.size == sample_count(T, dt) + sum(
-            np.min(np.abs(sample_times(T, dt)[1:-1] - b)) > SAMPLE_EPS * dt for b in (T / 4, 3 * T / 4))
+            np.min(np.abs(sample_times(T, dt)[1:-1] - b)) > BREAK_MERGE * dt for b in (T / 4, 3 * T / 4))
 
 
 @pytest.mark.parametrize("kind", KINDS)

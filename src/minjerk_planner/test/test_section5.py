@@ -75,7 +75,7 @@ def check_verified(problem, traj):
 
 def test_min_energy_on_a_joint_line_is_the_quintic(joint_problems):
     # Piecewise-constant jerk approximating the quintic's parabola: the position error
-    # falls as h^2 (measured 1.05e-3 rad at N = 16, 2.6e-4 at N = 32 for S = 1 rad).
+    # falls as h^2 (measured 5.6e-4 rad at N = 16, 1.4e-4 at N = 32 for S = 1 rad).
     t = np.linspace(0.0, T_JOINT, 4001)
     ref = profiles.min_energy(QF - Q0, T_JOINT, t)
     err, cost = {}, {}
@@ -85,7 +85,7 @@ def test_min_energy_on_a_joint_line_is_the_quintic(joint_problems):
         q = prob.samples(traj, t)[0]
         err[n] = np.abs(q - (Q0 + ref.q)).max()
         cost[n] = traj.cost
-    assert err[32] < 3e-4
+    assert err[32] < 2e-4
     assert 3.5 < err[16] / err[32] < 4.5  # second order
     # The quintic's cost 720 S^2 / T^5 is the infimum: the discrete optimum is above it, by O(h^2).
     exact = 720.0 / T_JOINT**5
@@ -106,8 +106,9 @@ def test_minmax_jerk_on_a_joint_line_is_the_bang_bang(joint_problems):
 
 
 def test_minimum_time_on_a_joint_line_against_ruckig(joint_problems):
-    # The jerk-limited time-optimal single-joint motion is Ruckig's; ours is restricted
-    # to N equal intervals, so it is above it and converges (N = 16 -> 32: 1.0 % -> 0.34 %).
+    # The jerk-limited time-optimal single-joint motion is Ruckig's; ours has N constant-jerk
+    # pieces between fixed path points, so it is above it and converges (N = 16: 1.0 %,
+    # N = 32: 0.14 % above).
     inp = ruckig.InputParameter(6)
     inp.current_position, inp.target_position = Q0.tolist(), QF.tolist()
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = TABLE.v_max, TABLE.a_max, TABLE.j_max
@@ -115,7 +116,7 @@ def test_minimum_time_on_a_joint_line_against_ruckig(joint_problems):
     assert ruckig.Ruckig(6).calculate(inp, traj_r) == ruckig.Result.Working
     T16, T32 = (joint_problems[n].minimum_time().duration for n in (16, 32))
     assert traj_r.duration * (1 - 1e-9) < T32 < T16
-    assert T32 < traj_r.duration * 1.005
+    assert T32 < traj_r.duration * 1.002
 
 
 def test_duration_zero_is_the_minimum_time(joint_problems):
@@ -160,8 +161,9 @@ def test_each_kind_beats_the_triangular_profile_at_the_same_T(kind, line_problem
 
 @pytest.mark.parametrize("kind, n", [(ENERGY, 32), (MINMAX, 64)])
 def test_costs_converge_under_grid_refinement(kind, n, line, tm, line_solutions):
-    # min_energy converges as h^2 (N = 32 -> 64: 0.44 %); minmax_jerk as h (its switch
-    # times are off the grid: 2.6 % at 16 -> 32, 1.2 % at 32 -> 64, 0.58 % at 64 -> 128).
+    # min_energy converges as h^2 (N = 32 -> 64: 0.33 %, 64 -> 128: 0.08 %); minmax_jerk,
+    # whose peak lies between the NLP's points, as h (3.8 % at 16 -> 32, 1.3 % at 32 -> 64,
+    # 0.60 % at 64 -> 128).
     coarse = s5.Section5Problem(line, TABLE, tm, n_intervals=n) if n != 32 else None
     c_n = coarse.solve(kind, T_PAPER, warm=line_solutions[kind]).cost if coarse else line_solutions[kind].cost
     fine = s5.Section5Problem(line, TABLE, tm, n_intervals=2 * n)
@@ -237,13 +239,13 @@ def test_bad_inputs_refused(line, joint_problems):
 def test_energy_weights_shift_the_optimum(line, line_problem, line_solutions):
     # R weights the joints' jerks: heavy weight on joint 6 lowers its share.
     heavy = s5.Section5Problem(line, TABLE, line_problem.tm, n_intervals=32, R=[1, 1, 1, 1, 1, 100])
-    traj = heavy.solve(ENERGY, T_PAPER, warm=line_solutions[ENERGY])
+    traj = heavy.solve(ENERGY, T_PAPER)
     t = heavy.fine_times(traj)
     j6 = lambda tr: np.trapezoid(line_problem.samples(tr, t)[3][:, 5] ** 2, t)  # noqa: E731
     assert j6(traj) < j6(line_solutions[ENERGY])
 
 
-# ---------------------------------------------------------------- the path as NLP parameters
+# ---------------------------------------------------------------- the NLP on the sigma grid
 
 
 def test_one_nlp_serves_every_path(line, tm, line_problem):
@@ -252,7 +254,6 @@ def test_one_nlp_serves_every_path(line, tm, line_problem):
     T1 = kin.pose_from_pnoa((0.35, 0.35, -0.15), N, O, A)
     q0, _ = kin.ikine(T0, TABLE, CONF)
     other = s5.Section5Problem(CartesianPath(T0, T1, q0, TABLE, CONF), TABLE, tm, n_intervals=32)
-    assert other.fit is not None and line_problem.fit is not None
     for kind in s5.SOLVER_KINDS:
         assert other._solver(kind) is line_problem._solver(kind)
     best = other.minimum_time()
@@ -260,32 +261,43 @@ def test_one_nlp_serves_every_path(line, tm, line_problem):
     assert best.duration != pytest.approx(line_problem.minimum_time().duration, rel=1e-3)
 
 
-def test_the_fit_is_checked_and_a_poor_one_refused(line, tm, line_problem):
-    fit = line_problem.fit
-    assert fit.ok and fit.degree == line_problem.fit_tried[-1].degree
-    # The fit reproduces the true path functions between the Chebyshev points.
-    s = np.linspace(0.0, 1.0, 333)
-    true = s5._path_families(line, tm, s)
-    vals = s5.chebyshev_basis(2 * s - 1, fit.degree) @ fit.coef
-    n = TABLE.n
-    for f, t in enumerate(true):
-        scale = np.maximum(np.abs(t).max(0), s5.FIT_FLOOR * np.abs(t).max())
-        assert (np.abs(vals[:, f * n:(f + 1) * n] - t).max(0) / scale).max() <= fit.tolerance[f]
-    # Degree 6 cannot follow this path to FIT_RTOL: detected, and the problem falls back
-    # to its own B-spline NLP, whose minimum time agrees with the shared NLP's.
-    poor = s5.Section5Problem(line, TABLE, tm, n_intervals=32, degrees=(6,))
-    assert poor.fit is None and not poor.fit_tried[0].ok
-    assert poor.fit_tried[0].error.max() > 100 * s5.FIT_RTOL
-    best = poor.minimum_time()
-    check_verified(poor, best)
-    assert best.duration == pytest.approx(line_problem.minimum_time().duration, rel=1e-5)
+def test_the_cold_start_is_the_triangular_profile_exactly(line, tm, line_problem):
+    # The sigma grid is the triangular profile's sigma at equal times: that profile satisfies
+    # the NLP's integration rows exactly, at any T, and its knots are at T k / N.
+    prob, N_ = line_problem, line_problem.N
+    for kind in s5.SOLVER_KINDS:
+        T = 1.3
+        entry = prob._solver(kind)
+        x0 = prob._initial(kind, T, None)
+        g = s5.ca.Function("g", [entry.nlp["x"], entry.nlp["p"]], [entry.nlp["g"]])
+        rows = np.asarray(g(x0, prob._params(kind, T, np.ones(prob._n_state + prob.n)))).ravel()
+        eq = entry.lbg == entry.ubg
+        assert np.abs(rows[eq] - entry.lbg[eq]).max() < 1e-12, kind
+        np.testing.assert_allclose(x0[3 * N_ + 2:4 * N_ + 2], T / N_, rtol=1e-15)
+    # The NLP's parameters are the path's own functions at the grid's points.
+    s = np.concatenate([prob.sigma, prob.sigma_inner])
+    for mine, true in zip(prob.functions, s5._path_families(line, tm, prob.sigma)):
+        np.testing.assert_array_equal(mine, true)
+    assert np.all(np.diff(prob.sigma) > 0) and np.all((prob.sigma_inner > prob.sigma[:-1]) &
+                                                      (prob.sigma_inner < prob.sigma[1:]))
+    assert s.size == 2 * N_ + 1
+
+
+def test_a_warm_start_from_another_problem_still_solves(line, line_problem, line_solutions):
+    """Multipliers carry over only within a problem; a primal from another problem (here
+    another R) that sends IPOPT astray is tried again from the triangular profile."""
+    heavy = s5.Section5Problem(line, TABLE, line_problem.tm, n_intervals=32, R=[1, 1, 1, 1, 1, 100])
+    cold = heavy.solve(ENERGY, T_PAPER)
+    warm = heavy.solve(ENERGY, T_PAPER, warm=line_solutions[ENERGY])
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-6)
+    check_verified(heavy, warm)
 
 
 def test_prebuild_builds_what_solve_uses(joint_problems):
     prob = joint_problems[16]
-    took = s5.prebuild(n_joints=6, n_intervals=16, torque=False, degree=prob.fit.degree)
+    took = s5.prebuild(n_joints=6, n_intervals=16, torque=False)
     assert took >= 0.0
-    key = s5._nlp_key(ENERGY, 16, 6, prob.fit.degree, False, True)
+    key = s5._nlp_key(ENERGY, 16, 6, False, True)
     assert key in s5._NLP_CACHE and prob._solver(ENERGY, True) is s5._NLP_CACHE[key]
     with pytest.raises(ValueError, match="unknown solver kind"):
         s5.prebuild(kinds=("cartesian_triangular",))
@@ -297,10 +309,9 @@ def test_planning_prebuild_is_what_plan_uses(line):
     with pytest.raises(planning.PlanningError, match="unknown Section 5 kinds"):
         planning.prebuild_section5(TABLE, kinds=("minmax_jerk",))
     planning.prebuild_section5(TABLE, kinds=())  # the minimum-time solvers only
-    degree = s5.CHEB_DEGREES[0]
-    built = s5._NLP_CACHE[s5._nlp_key("min_time", planning.SECTION5_INTERVALS, TABLE.n, degree, True, False)]
+    built = s5._NLP_CACHE[s5._nlp_key("min_time", planning.SECTION5_INTERVALS, TABLE.n, True, False)]
     problem, _ = planning._section5_problem(line, TABLE, None)
-    assert problem.fit.degree == degree and problem._solver("min_time") is built
+    assert problem._solver("min_time") is built
 
 
 def test_minmax_back_off_resolve_converges(line_problem):
