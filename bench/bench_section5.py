@@ -95,8 +95,9 @@ def bench_section5(table, tm, T0, T1, q0, grids, toppra_grid, repeats):
           f"{np.round(top_jerk, 0).tolist()} rad/s^3 against j_max {table.j_max.tolist()}; "
           f"**{fmt_t(t_top)}** per solve (median). Triangular T_min under all limits "
           f"(dynamic_timing.path_t_min): {tri.t_min:.4f} s ({tri.limit} of {table.joint_names[tri.joint]}).\n")
-    print("- *cold*: a new path and a new `Section5Problem` on it (path samples, Chebyshev fit and its check; "
-          "the process-wide NLP is already built, see below) and `solve()` from the triangular profile;")
+    print("- *cold*: a new path and a new `Section5Problem` on it (the path's functions at the grid's points and "
+          "the path check; the process-wide NLP is already built, see below) and `solve()` from the triangular "
+          "profile;")
     print("- *IPOPT cold*: IPOPT's own time in that solve (from the triangular profile);")
     print(f"- *warm*: `solve(kind, {T_PAPER}, warm=...)` on a built problem from the solution at "
           f"T = {T_NEIGHBOUR} s (primal and multipliers), wall time of the call;")
@@ -191,7 +192,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=3, help="repeats per Section 5 case (median)")
     ap.add_argument("--t-min-repeats", type=int, default=200, help="repeats per dynamic T_min case")
-    ap.add_argument("--grids", type=int, nargs="+", default=[32, 64], help="Section 5 intervals N")
+    ap.add_argument("--grids", type=int, nargs="+", default=[32, 48, 64],
+                    help="Section 5 intervals N (48: the planner's default)")
     ap.add_argument("--toppra-grid", type=int, default=101, help="TOPP-RA grid points")
     ap.add_argument("--first-request", nargs="*", default=["plain", "prebuild"], choices=["plain", "prebuild"],
                     help="first-request modes to measure (none: skip)")

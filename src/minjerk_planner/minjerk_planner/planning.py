@@ -87,8 +87,10 @@ VERIFY_POINTS = 2001
 LIMIT_RTOL = 1e-9
 SECTION5_RTOL = 1e-6
 EFFORT_RTOL = 1e-6
-# Transcription intervals of the Section 5 kinds (a multiple of 4: the triangular warm start).
-SECTION5_INTERVALS = 64
+# Transcription intervals of the Section 5 kinds (a multiple of 4: the triangular warm start):
+# 48 intervals put limits on 97 path points, as many as TOPP-RA's usual 101-point grid; the
+# costs' distance to the converged ones and the solve times per N are in bench/README.md.
+SECTION5_INTERVALS = 48
 _LIMIT_NAMES = ("velocity", "acceleration", "jerk", "effort")
 
 

@@ -68,7 +68,7 @@ from .dynamics import TorqueModel, inverse_dynamics, path_coefficients
 from .path import CartesianPath
 from .timing import DurationTooShort
 
-N_INTERVALS = 64
+N_INTERVALS = 48        # the planner's default (planning.SECTION5_INTERVALS)
 LIMIT_RTOL = 1e-6       # verification tolerance on every limit, relative
 VERIFY_PER_INTERVAL = 16
 MAX_BACKOFFS = 6
