@@ -90,13 +90,17 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                  "ipopt.mumps_permuting_scaling": 0, "ipopt.mumps_scaling": 0,
                  "ipopt.min_refinement_steps": 0}
 # Per NLP kind: minimum time's objective T is O(1) against thousands of barrier terms;
-# scaled up, the central path at IPOPT's first barrier parameters lies nearer the optimum;
-# its barrier parameter adaptive (from the triangular start on the Section 6 line, N = 64: 29 ->
-# 23 iterations, the back-off re-solve 15 -> 5; LOQO's oracle was as fast there but failed on
-# a joint line). The fixed-T kinds start from the triangular profile, which is feasible: a
-# smaller first barrier parameter than IPOPT's 0.1 (minmax 23 -> 22, energy 12 -> 9).
-IPOPT_KIND = {"min_time": {"ipopt.obj_scaling_factor": 100.0, "ipopt.mu_strategy": "adaptive"},
+# scaled up (x 1000), the central path at IPOPT's first barrier parameters lies nearer the
+# optimum; its barrier parameter adaptive (from the triangular start on the Section 6 line,
+# N = 48: 26 -> 23 iterations with the back-off re-solve; x 300 and LOQO's oracle were as
+# fast there but called a joint line infeasible). The fixed-T kinds start from the triangular
+# profile, which is feasible: a smaller first barrier parameter than IPOPT's 0.1 (minmax
+# 23 -> 22, energy 12 -> 9 at N = 64).
+IPOPT_KIND = {"min_time": {"ipopt.obj_scaling_factor": 1000.0, "ipopt.mu_strategy": "adaptive"},
               CARTESIAN_MINMAX_JERK: {"ipopt.mu_init": 0.01}, CARTESIAN_MIN_ENERGY: {"ipopt.mu_init": 0.01}}
+# The last try when a solve fails from the triangular profile: IPOPT's monotone barrier
+# (slower, but it solved every line of the sweeps in bench/README.md).
+IPOPT_FALLBACK = {"min_time": {"ipopt.obj_scaling_factor": 100.0}}
 # A warm start from a neighbouring solution (primal and multipliers): start near the
 # central path instead of IPOPT's default mu = 0.1.
 IPOPT_WARM = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
@@ -232,12 +236,15 @@ _NLP_LOCK = threading.Lock()
 _BUILD_LOCKS: dict = {}
 
 
-def _options(kind, warm):
+def _options(kind, warm, fallback=False):
+    if fallback:
+        return {**IPOPT_OPTIONS, **IPOPT_FALLBACK.get(kind, {})}
     return {**IPOPT_OPTIONS, **IPOPT_KIND.get(kind, {}), **(IPOPT_WARM if warm else {})}
 
 
-def _nlp_key(kind, N, n, torque, warm):
-    return (kind, int(N), int(n), bool(torque), bool(warm), tuple(sorted(_options(kind, warm).items())))
+def _nlp_key(kind, N, n, torque, warm, fallback=False):
+    return (kind, int(N), int(n), bool(torque), bool(warm), bool(fallback),
+            tuple(sorted(_options(kind, warm, fallback).items())))
 
 
 def _jerk_rows(kind, N):
@@ -336,10 +343,10 @@ def _transcribe(kind, N, n, torque, X=ca.SX):
     return nlp, np.concatenate(lbg), np.concatenate(ubg)
 
 
-def _new_solver(kind, N, n, torque, warm, name, like=None):
+def _new_solver(kind, N, n, torque, warm, name, like=None, fallback=False):
     """A :class:`_Solver`; ``like``, one of the same NLP with other IPOPT
     options, lends its NLP and its derivative functions."""
-    opts = _options(kind, warm)
+    opts = _options(kind, warm, fallback)
     if like is not None:
         nlp, lbg, ubg, solver = like.nlp, like.lbg, like.ubg, like.solver
         opts.update(grad_f=solver.get_function("nlp_grad_f"), jac_g=solver.get_function("nlp_jac_g"),
@@ -360,10 +367,11 @@ class _Solver:
     lock: threading.Lock = field(default_factory=threading.Lock)
 
 
-def shared_solver(kind, n_intervals, n_joints, torque, warm=False):
+def shared_solver(kind, n_intervals, n_joints, torque, warm=False, fallback=False):
     """The process-wide solver of this structure (built on first use, then reused for
-    every path), a :class:`_Solver`. Thread-safe; one build per key."""
-    key = _nlp_key(kind, n_intervals, n_joints, torque, warm)
+    every path), a :class:`_Solver`; ``fallback``: the one with ``IPOPT_FALLBACK``'s
+    options. Thread-safe; one build per key."""
+    key = _nlp_key(kind, n_intervals, n_joints, torque, warm, fallback)
     with _NLP_LOCK:
         if key in _NLP_CACHE:
             return _NLP_CACHE[key]
@@ -372,9 +380,10 @@ def shared_solver(kind, n_intervals, n_joints, torque, warm=False):
         with _NLP_LOCK:
             if key in _NLP_CACHE:
                 return _NLP_CACHE[key]
-        like = shared_solver(kind, n_intervals, n_joints, torque, False) if warm else None
-        built = _new_solver(kind, n_intervals, n_joints, torque, warm,
-                            f"section5_{kind}_N{n_intervals}{'_warm' if warm else ''}", like)
+        like = shared_solver(kind, n_intervals, n_joints, torque, False) if warm or fallback else None
+        tag = "_warm" if warm else "_fallback" if fallback else ""
+        built = _new_solver(kind, n_intervals, n_joints, torque, warm, f"section5_{kind}_N{n_intervals}{tag}", like,
+                            fallback)
         with _NLP_LOCK:
             _NLP_CACHE[key] = built
         return built
@@ -486,8 +495,8 @@ class Section5Problem:
             x.append(dynamic_timing._torque_x_max(m * f2 + c * f1**2, d * f1, e, lim.tau))
         return float(1.0 / min(np.min(xx) for xx in x))
 
-    def _solver(self, kind, warm=False):
-        return shared_solver(kind, self.N, self.n, self.tm is not None, warm)
+    def _solver(self, kind, warm=False, fallback=False):
+        return shared_solver(kind, self.N, self.n, self.tm is not None, warm, fallback)
 
     def _velocity_share(self, functions, scale):
         """max_i |g_i'| / v_i (backed off) per point: s' times it is the binding velocity ratio."""
@@ -593,11 +602,12 @@ class Section5Problem:
 
     # -- solving
 
-    def _run(self, kind, T, warm, scale, multipliers=True):
+    def _run(self, kind, T, warm, scale, multipliers=True, fallback=False):
         # Multipliers carry over only from a solve of the same NLP on this problem (same kind,
         # path and R): another R's multipliers sent IPOPT's warm start to 'infeasible'.
         hot = multipliers and warm is not None and warm.ipopt.get("owner") is self and warm.ipopt.get("kind") == kind
-        entry = self._solver(kind, hot)
+        hot = hot and not fallback
+        entry = self._solver(kind, hot, fallback)
         solver, lbg, ubg = entry.solver, entry.lbg, entry.ubg
         lbx, ubx = self._bounds(kind, scale)
         if kind == "min_time" and warm is not None:
@@ -624,11 +634,11 @@ class Section5Problem:
             hot = backoff == 0 or kind not in BACKOFF_COLD_KINDS
             # A warm start that fails (IPOPT can call a feasible problem infeasible from a
             # neighbour's optimum: measured with another R) is tried again with its primal only,
-            # then from the triangular profile.
-            tries = [(warm, hot)] + ([(warm, False)] if hot and warm is not None else []) + \
-                ([(None, False)] if warm is not None else [])
-            for start, mult in tries:
-                sol, status, it, el = self._run(kind, T, start, scale, mult)
+            # then from the triangular profile; that with IPOPT_FALLBACK's options last.
+            tries = [(warm, hot, False)] + ([(warm, False, False)] if hot and warm is not None else []) + \
+                ([(None, False, False)] if warm is not None else []) + [(None, False, True)]
+            for start, mult, fallback in tries:
+                sol, status, it, el = self._run(kind, T, start, scale, mult, fallback)
                 total += el
                 iters += it
                 if status in _SUCCESS:

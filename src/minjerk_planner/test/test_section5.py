@@ -221,6 +221,17 @@ def test_solver_failure_is_an_error_with_ipopts_status(monkeypatch, line, tm):
         prob.minimum_time()
 
 
+def test_a_failed_solve_is_tried_again_with_the_fallback_options(monkeypatch, line, tm, line_problem):
+    # The primary options made to fail (2 iterations): the fallback (IPOPT's monotone barrier)
+    # still finds the same minimum time.
+    monkeypatch.setitem(s5.IPOPT_KIND, "min_time", {**s5.IPOPT_KIND["min_time"], "ipopt.max_iter": 2})
+    prob = s5.Section5Problem(line, TABLE, tm, n_intervals=32)
+    best = prob.minimum_time()
+    check_verified(prob, best)
+    assert best.iterations > 2
+    assert best.duration == pytest.approx(line_problem.minimum_time().duration, rel=1e-6)
+
+
 def test_bad_inputs_refused(line, joint_problems):
     prob = joint_problems[16]
     with pytest.raises(ValueError, match="unknown Section 5 kind"):
