@@ -72,6 +72,9 @@ N_INTERVALS = 48        # the planner's default (planning.SECTION5_INTERVALS)
 LIMIT_RTOL = 1e-6       # verification tolerance on every limit, relative
 VERIFY_PER_INTERVAL = 16
 MAX_BACKOFFS = 6
+# A solve (minimum_time or solve) tries no further IPOPT run once this much wall time is spent
+# (each run is also bounded by IPOPT_OPTIONS' max_wall_time): a bounded cost per request.
+REQUEST_WALL_LIMIT = 15.0
 BACKOFF_GAIN = 1.1      # a violated limit is tightened by this multiple of its overshoot
 # NLP kinds with jerk rows at the inner points too: minmax's |jerk| rows sample its objective,
 # whose peak can lie inside an interval (without them its cost came out 1.4 % worse at N = 32).
@@ -81,7 +84,8 @@ H_MIN = 1e-9            # s, the shortest interval the NLP may choose (h > 0 kee
 # with its multipliers and mu near 0, minmax stalled for thousands of iterations.
 BACKOFF_COLD_KINDS = (CARTESIAN_MINMAX_JERK,)
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                 "ipopt.max_iter": 3000, "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8,
+                 "ipopt.max_iter": 3000, "ipopt.max_wall_time": 5.0,
+                 "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8,
                  "ipopt.constr_viol_tol": 1e-10, "expand": True,
                  # No multipliers of the parameters (the path's functions): nobody uses them.
                  "calc_lam_p": False,
@@ -641,9 +645,12 @@ class Section5Problem:
                 sol, status, it, el = self._run(kind, T, start, scale, mult, fallback)
                 total += el
                 iters += it
-                if status in _SUCCESS:
+                if status in _SUCCESS or total >= REQUEST_WALL_LIMIT:
                     break
             if status not in _SUCCESS:
+                if total >= REQUEST_WALL_LIMIT:
+                    status = (f"{status}; no further try: {total:.1f} s spent "
+                              f"(REQUEST_WALL_LIMIT {REQUEST_WALL_LIMIT:g} s)")
                 return None, status, iters, total
             x = np.asarray(sol["x"]).ravel()
             Tk, knots, v, a, u = self._unpack(kind, x, T)
@@ -660,6 +667,10 @@ class Section5Problem:
             # (measured: the overshoot shrank to ~3 % of itself, and a second round followed).
             scale = np.where(over > 1.0 + LIMIT_RTOL, scale / (1.0 + BACKOFF_GAIN * (over - 1.0)), scale)
             warm = traj
+            if total >= REQUEST_WALL_LIMIT:
+                raise SolverError(f"{kind}: the solution exceeds a limit by {over.max() - 1:.3g} (relative) on the "
+                                  f"fine resampling and {total:.1f} s are spent (REQUEST_WALL_LIMIT): no further "
+                                  "back-off")
         raise SolverError(f"{kind}: the solution still exceeds a limit by {over.max() - 1:.3g} (relative) "
                           f"on the fine resampling after {MAX_BACKOFFS} back-offs (IPOPT status {status})")
 

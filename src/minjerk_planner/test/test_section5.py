@@ -232,6 +232,16 @@ def test_a_failed_solve_is_tried_again_with_the_fallback_options(monkeypatch, li
     assert best.duration == pytest.approx(line_problem.minimum_time().duration, rel=1e-6)
 
 
+def test_a_solve_has_a_bounded_wall_time(monkeypatch, line, tm):
+    # Each IPOPT run stops at its wall-time limit, and no further run starts once the request's
+    # budget is spent: the error says so, with IPOPT's status.
+    monkeypatch.setitem(s5.IPOPT_OPTIONS, "ipopt.max_wall_time", 1e-4)
+    monkeypatch.setattr(s5, "REQUEST_WALL_LIMIT", 1e-6)
+    prob = s5.Section5Problem(line, TABLE, tm, n_intervals=16)
+    with pytest.raises(s5.SolverError, match="Maximum_WallTime_Exceeded; no further try"):
+        prob.minimum_time()
+
+
 def test_bad_inputs_refused(line, joint_problems):
     prob = joint_problems[16]
     with pytest.raises(ValueError, match="unknown Section 5 kind"):
