@@ -71,6 +71,8 @@ from .timing import DurationTooShort
 N_INTERVALS = 48        # the planner's default (planning.SECTION5_INTERVALS)
 LIMIT_RTOL = 1e-6       # verification tolerance on every limit, relative
 VERIFY_PER_INTERVAL = 16
+ZOOM_WITHIN = 1e-3      # peaks within this share of their limit are zoomed into ...
+ZOOM_POINTS = 17        # ... on this many points between the neighbours of their sample
 MAX_BACKOFFS = 6
 # A solve (minimum_time or solve) tries no further IPOPT run once this much wall time is spent
 # (each run is also bounded by IPOPT_OPTIONS' max_wall_time): a bounded cost per request.
@@ -180,6 +182,24 @@ class Section5Trajectory:
         v = self.sigma_d[k] + self.sigma_dd[k] * dt + u * dt**2 / 2
         s = self.sigma[k] + self.sigma_d[k] * dt + self.sigma_dd[k] * dt**2 / 2 + u * dt**3 / 6
         return s, v, a, u
+
+
+def exact_law(knots, u):
+    """``(sigma, s', s'', s''')`` at the knots of the constant jerks ``u`` on ``knots``, integrated
+    exactly from rest at sigma = 0, after the least correction of ``u`` that ends exactly at
+    rest at sigma = 1. IPOPT meets its integration rows to ~1e-10 only: a piecewise cubic
+    built from its knot states would jump by that much at every knot, and a controller that
+    interpolates samples 0.2 ms apart reads a jump of 1e-10 rad as hundreds of rad/s^3."""
+    knots, u = np.asarray(knots, float), np.asarray(u, float)
+    h = np.diff(knots)
+    R = knots[-1] - knots[1:]  # time left after each interval
+    # The end state (sigma, s', s'') is linear in u: each u_k's share.
+    M = np.vstack([h**3 / 6 + h**2 / 2 * R + h * R**2 / 2, h**2 / 2 + h * R, h])
+    u = u + M.T @ np.linalg.solve(M @ M.T, np.array([1.0, 0.0, 0.0]) - M @ u)
+    a = np.concatenate([[0.0], np.cumsum(u * h)])
+    v = np.concatenate([[0.0], np.cumsum(a[:-1] * h + u * h**2 / 2)])
+    s = np.concatenate([[0.0], np.cumsum(v[:-1] * h + a[:-1] * h**2 / 2 + u * h**3 / 6)])
+    return s, v, a, u
 
 
 def joint_samples(path, sigma, sd, sdd, sddd):
@@ -548,8 +568,9 @@ class Section5Problem:
         return np.vstack(out)
 
     def _same_grid(self, traj):
+        # A solution's knots are this grid's to IPOPT's tolerance (exact_law).
         return traj is not None and traj.sigma.shape == self.sigma.shape and \
-            bool(np.all(traj.sigma == self.sigma))
+            bool(np.allclose(traj.sigma, self.sigma, rtol=0, atol=1e-7))
 
     def _initial(self, kind, T, traj: Section5Trajectory | None):
         """Warm start: ``traj`` (time-scaled to T) or the triangular profile at T."""
@@ -593,16 +614,16 @@ class Section5Problem:
         return np.concatenate([np.ravel(xx) for xx in x])
 
     def _unpack(self, kind, x, T):
-        """(T, knots, s', s'', s''') of a solution; a fixed T is the last knot exactly."""
+        """(T, knots, sigma, s', s'', s''') of a solution: a fixed T is the last knot exactly,
+        and the states at the knots are the exact integral of the jerks (``exact_law``)."""
         N = self.N
-        v, a = x[:N + 1], x[N + 1:2 * N + 2]
         u, h = x[2 * N + 2:3 * N + 2], x[3 * N + 2:4 * N + 2]
         knots = np.concatenate([[0.0], np.cumsum(h)])
         if kind == "min_time":
             T = float(knots[-1])
         else:
             knots[-1] = T  # sum h = T to IPOPT's tolerance
-        return T, knots, np.maximum(v, 0.0), a.copy(), u.copy()
+        return (T, knots, *exact_law(knots, u))
 
     # -- solving
 
@@ -631,6 +652,7 @@ class Section5Problem:
     def _solve_verified(self, kind, T, warm):
         """Solve, verify on the fine resampling, back off violated limits and re-solve."""
         scale = np.ones(self._n_state + self.n)
+        gain = np.full(scale.shape, BACKOFF_GAIN)
         total, iters = 0.0, 0
         for backoff in range(MAX_BACKOFFS + 1):
             # A back-off moves limits under the previous solution: its multipliers and IPOPT's warm
@@ -653,8 +675,8 @@ class Section5Problem:
                               f"(REQUEST_WALL_LIMIT {REQUEST_WALL_LIMIT:g} s)")
                 return None, status, iters, total
             x = np.asarray(sol["x"]).ravel()
-            Tk, knots, v, a, u = self._unpack(kind, x, T)
-            traj = Section5Trajectory(kind, Tk, knots, self.sigma.copy(), v, a, u,
+            Tk, knots, sg, v, a, u = self._unpack(kind, x, T)
+            traj = Section5Trajectory(kind, Tk, knots, sg, v, a, u,
                                       status=status, iterations=iters, solve_time=total, backoffs=backoff,
                                       ipopt={"kind": kind, "owner": self, "x": x,
                                              "lam_x": np.asarray(sol["lam_x"]).ravel(),
@@ -665,7 +687,11 @@ class Section5Problem:
                 return traj, status, iters, total
             # Back off a little more than the overshoot: the next solution moves the peak
             # (measured: the overshoot shrank to ~3 % of itself, and a second round followed).
-            scale = np.where(over > 1.0 + LIMIT_RTOL, scale / (1.0 + BACKOFF_GAIN * (over - 1.0)), scale)
+            bad = over > 1.0 + LIMIT_RTOL
+            scale = np.where(bad, scale / (1.0 + gain * (over - 1.0)), scale)
+            # A limit that overshoots again is tightened twice as hard the next time (measured: a
+            # minimum time's acceleration overshoot shrank only 2.5x per round at the same gain).
+            gain = np.where(bad, gain * 2.0, gain)
             warm = traj
             if total >= REQUEST_WALL_LIMIT:
                 raise SolverError(f"{kind}: the solution exceeds a limit by {over.max() - 1:.3g} (relative) on the "
@@ -749,15 +775,37 @@ class Section5Problem:
         bc = np.abs(np.array([end[0][0], end[0][1] - 1, end[1][0], end[1][1], end[2][0], end[2][1]]))
         if bc.max() > 1e-9:
             raise SolverError(f"boundary conditions broken by {bc.max():.3g} (rest to rest, sigma 0 -> 1)")
-        q, qd, qdd, qddd = joint_samples(self.path, s, sd, sdd, sddd)
-        traj.fine = (self.path, t, qddd)
-        ratio = {"velocity": np.abs(qd).max(0) / self.lim.v, "acceleration": np.abs(qdd).max(0) / self.lim.a,
-                 "jerk": np.abs(qddd).max(0) / self.lim.j}
-        if self.tm is not None:
-            tau = inverse_dynamics(self.tm, q, qd, qdd, direction=self.path(s, 1))
-            ratio["effort"] = np.abs(tau).max(0) / self.lim.tau
+        values = self._limit_values(traj, t)
+        traj.fine = (self.path, t, values["jerk"])
+        # Zoom into every peak near its limit: ZOOM_POINTS between the neighbours of its sample
+        # (the planner resamples finer and refuses what overshoots between these points).
+        lims = self._limit_vectors()
+        near = [(np.argmax(np.abs(x), axis=0), np.abs(x).max(0) / lims[k] > 1.0 - ZOOM_WITHIN)
+                for k, x in values.items()]
+        ks = np.unique(np.concatenate([k[m] for k, m in near]))
+        ratio = {k: np.abs(x).max(0) / lims[k] for k, x in values.items()}
+        if ks.size:
+            lo, hi = t[np.maximum(ks - 1, 0)], t[np.minimum(ks + 1, t.size - 1)]
+            tz = (lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, ZOOM_POINTS)[None, :]).ravel()
+            for k, x in self._limit_values(traj, tz).items():
+                ratio[k] = np.maximum(ratio[k], np.abs(x).max(0) / lims[k])
         traj.peak_ratio = ratio
         return ratio
+
+    def _limit_vectors(self):
+        lims = {"velocity": self.lim.v, "acceleration": self.lim.a, "jerk": self.lim.j}
+        if self.tm is not None:
+            lims["effort"] = self.lim.tau
+        return lims
+
+    def _limit_values(self, traj, t):
+        """q', q'', q''' [and the torque] of ``traj`` at times t, with the true path."""
+        s, sd, sdd, sddd = traj.path_parameter(t)
+        q, qd, qdd, qddd = joint_samples(self.path, s, sd, sdd, sddd)
+        out = {"velocity": qd, "acceleration": qdd, "jerk": qddd}
+        if self.tm is not None:
+            out["effort"] = inverse_dynamics(self.tm, q, qd, qdd, direction=self.path(s, 1))
+        return out
 
     def cost(self, traj, kind=None):
         """The kind's cost of ``traj`` on the fine resampling (the verification's samples when

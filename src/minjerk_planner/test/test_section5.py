@@ -347,3 +347,29 @@ def test_minmax_back_off_resolve_converges(line_problem):
     # No worse than the energy optimum's own peak of sum |q'''| at the same T.
     energy = line_problem.solve(ENERGY, T)
     assert traj.cost <= line_problem.cost(energy, MINMAX) * (1 + 1e-9)
+
+
+# A random line (seed 5 of the robustness sweep, bench/README.md) whose minimum-time solution
+# overshoots joint 4's jerk by 9.5 % inside an interval, then its acceleration by 1.6e-3, which
+# a back-off at a fixed gain shrank only 2.5x per round: six back-offs were not enough.
+SWEEP_Q0 = np.array([-1.7253721153334083, 1.770615249221915, -3.491375477841348,
+                     -1.6060997863218884, -0.4925006725454124, 0.7165022752341237])
+SWEEP_T1 = np.array([[-0.6094486306916532, 0.49862491011715543, -0.6163972465534927, -0.3450119443257059],
+                     [0.5682047852507606, -0.2675046595072539, -0.7781931502911376, -0.02058399212263656],
+                     [-0.5529156251782053, -0.8245086149656452, -0.12029071153346528, 0.42188977674728295],
+                     [0.0, 0.0, 0.0, 1.0]])
+
+
+def test_back_off_tightens_harder_when_a_limit_overshoots_again(tm):
+    from minjerk_planner import planning
+
+    path = CartesianPath(kin.fkine(SWEEP_Q0, TABLE), SWEEP_T1, SWEEP_Q0, TABLE, kin.configuration_of(SWEEP_Q0, TABLE))
+    prob = s5.Section5Problem(path, TABLE, tm, n_intervals=planning.SECTION5_INTERVALS)
+    best = prob.minimum_time()
+    check_verified(prob, best)
+    assert 1 <= best.backoffs <= 3
+    # and what the planner then resamples (finer than the solver) stays within its tolerance
+    req = planning.MotionRequest(start_joints=SWEEP_Q0, goal_pose=(SWEEP_T1[:3, 3], SWEEP_T1[:3, 0], SWEEP_T1[:3, 1],
+                                                                  SWEEP_T1[:3, 2]),
+                                 kind=ENERGY, sample_period=0.001, duration=0.0)
+    assert planning.plan(req, TABLE).duration == pytest.approx(best.duration, rel=1e-9)
