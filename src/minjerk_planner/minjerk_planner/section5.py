@@ -176,12 +176,12 @@ class Section5Trajectory:
         """``(sigma, sigma', sigma'', sigma''')`` at times t (right-continuous jerk)."""
         t = np.clip(np.asarray(t, float).reshape(-1), 0.0, self.duration)
         k = np.clip(np.searchsorted(self.knots, t, side="right") - 1, 0, self.jerk.size - 1)
-        dt = t - self.knots[k]
-        u = self.jerk[k]
-        a = self.sigma_dd[k] + u * dt
-        v = self.sigma_d[k] + self.sigma_dd[k] * dt + u * dt**2 / 2
-        s = self.sigma[k] + self.sigma_d[k] * dt + self.sigma_dd[k] * dt**2 / 2 + u * dt**3 / 6
-        return s, v, a, u
+        return advance(self.sigma[k], self.sigma_d[k], self.sigma_dd[k], self.jerk[k], t - self.knots[k])
+
+
+def advance(s, v, a, u, dt):
+    """The state (sigma, s', s'') after ``dt`` of constant jerk ``u``, and ``u`` (numpy or CasADi)."""
+    return s + v * dt + a * dt**2 / 2 + u * dt**3 / 6, v + a * dt + u * dt**2 / 2, a + u * dt, u
 
 
 def exact_law(knots, u):
@@ -228,12 +228,13 @@ def shape_trajectory(shape, T, t):
     return f0, f1 / T, f2 / T**2, f3 / T**3
 
 
-def sigma_grid(n_intervals):
-    """The fixed path points: the triangular profile's sigma at N + 1 equal times (the
-    knots), and at the N times halfway between (one more row point inside each interval)."""
+def triangular_grid(n_intervals):
+    """The triangular profile (sigma, s', s'', s''' at T = 1) at N + 1 equal times and at the
+    N times halfway between: its sigma there are the fixed path points, the knots and one
+    row point inside each interval; its s''' halfway is each interval's constant jerk."""
     N = int(n_intervals)
-    return (dynamic_timing.triangular_shape(np.linspace(0.0, 1.0, N + 1))[0],
-            dynamic_timing.triangular_shape((np.arange(N) + 0.5) / N)[0])
+    return (dynamic_timing.triangular_shape(np.linspace(0.0, 1.0, N + 1)),
+            dynamic_timing.triangular_shape((np.arange(N) + 0.5) / N))
 
 
 # ---------------------------------------------------------------- the path at the knots
@@ -308,11 +309,9 @@ def _transcribe(kind, N, n, torque, X=ca.SX):
     x = [v, a, u, h, tm]
     # Exact integration of the constant jerk to the next knot and to the inner point, whose
     # sigma is fixed too: its time tm is a variable, its path functions are numbers.
-    vm, am = v[:-1] + tm * a[:-1] + tm**2 / 2 * u, a[:-1] + tm * u
-    g = [ds - (h * v[:-1] + h**2 / 2 * a[:-1] + h**3 / 6 * u),
-         v[1:] - (v[:-1] + h * a[:-1] + h**2 / 2 * u),
-         a[1:] - (a[:-1] + h * u),
-         dsm - (tm * v[:-1] + tm**2 / 2 * a[:-1] + tm**3 / 6 * u),
+    s1, v1, a1, _ = advance(0, v[:-1], a[:-1], u, h)
+    sm, vm, am, _ = advance(0, v[:-1], a[:-1], u, tm)
+    g = [ds - s1, v[1:] - v1, a[1:] - a1, dsm - sm,
          tm - h]  # the inner point inside its interval
     lbg, ubg = [np.zeros(4 * N), np.full(N, -np.inf)], [np.zeros(5 * N)]
     if kind != "min_time":
@@ -460,7 +459,8 @@ class Section5Problem:
         self.lim = _Limits(np.asarray(table.v_max, float), np.asarray(table.a_max, float),
                            np.asarray(table.j_max, float), None if tm is None else np.asarray(tm.tau_max, float))
         self._n_state = (3 if tm is not None else 2) * n
-        self.sigma, self.sigma_inner = sigma_grid(self.N)
+        self._shape, self._shape_inner = triangular_grid(self.N)
+        self.sigma, self.sigma_inner = self._shape[0], self._shape_inner[0]
         self._check_path()
         # The path's functions at the knots and at the inner points, FAMILIES order.
         both = _path_families(path, tm, np.concatenate([self.sigma, self.sigma_inner]))
@@ -501,18 +501,16 @@ class Section5Problem:
         """The shortest T at which the triangular profile (the cold start) meets every limit
         at the NLP's points: where the minimum-time solve starts (cheap: no resampling; the
         triangular T_min on the whole path, ``triangular_t_min``, is above it)."""
-        N = self.N
-        t = np.concatenate([np.linspace(0.0, 1.0, N + 1), (np.arange(N) + 0.5) / N])
-        _, f1, f2, f3 = (x[:, None] for x in dynamic_timing.triangular_shape(t))
+        _, f1, f2, _ = (np.concatenate([a, b])[:, None] for a, b in zip(self._shape, self._shape_inner))
         # The knots' jerk from both sides: the interval's own constant s''' (T = 1).
-        mid3 = dynamic_timing.triangular_shape((np.arange(N) + 0.5) / N)[3]
+        mid3 = self._shape_inner[3]
         sides = [np.r_[mid3, mid3[-1]], np.r_[mid3[0], mid3]]
         g1, g2, g3 = (np.vstack([a, b]) for a, b in zip(self.functions[:3], self.functions_inner[:3]))
         lim = self.lim
         x = [dynamic_timing._power_x_max(g1 * f1, lim.v, 1),
              dynamic_timing._power_x_max(g1 * f2 + g2 * f1**2, lim.a, 2)]
         for f3k in sides:
-            f3p = np.vstack([f3k[:, None], f3[N + 1:]])
+            f3p = np.concatenate([f3k, mid3])[:, None]
             x.append(dynamic_timing._power_x_max(g1 * f3p + 3 * g2 * f1 * f2 + g3 * f1**3, lim.j, 3))
         if self.tm is not None:
             m, c, d, e = (np.vstack([a, b]) for a, b in zip(self.functions[3:], self.functions_inner[3:]))
@@ -562,7 +560,7 @@ class Section5Problem:
         for k in (slice(0, self.N), slice(1, self.N + 1)):
             out.append(g1[k] * u[:, None] + 3 * g2[k] * (v[k] * a[k])[:, None] + g3[k] * (v[k]**3)[:, None])
         if _jerk_rows(kind, self.N) > 2 * self.N:
-            vm, am = v[:-1] + tm * a[:-1] + tm**2 / 2 * u, a[:-1] + tm * u
+            _, vm, am, _ = advance(0, v[:-1], a[:-1], u, tm)
             f1, f2, f3 = self.functions_inner[:3]
             out.append(f1 * u[:, None] + 3 * f2 * (vm * am)[:, None] + f3 * (vm**3)[:, None])
         return np.vstack(out)
@@ -577,10 +575,8 @@ class Section5Problem:
         N, n = self.N, self.n
         same = self._same_grid(traj) and "x" in traj.ipopt
         if traj is None:
-            tk = np.linspace(0.0, 1.0, N + 1)
-            _, f1, f2, _ = dynamic_timing.triangular_shape(tk)
-            f3 = dynamic_timing.triangular_shape((tk[:-1] + tk[1:]) / 2)[3]
-            v, a, u, h = f1 / T, f2 / T**2, f3 / T**3, np.full(N, T / N)
+            _, f1, f2, _ = self._shape
+            v, a, u, h = f1 / T, f2 / T**2, self._shape_inner[3] / T**3, np.full(N, T / N)
             tm = h / 2
         else:
             r = traj.duration / T
@@ -775,7 +771,7 @@ class Section5Problem:
         bc = np.abs(np.array([end[0][0], end[0][1] - 1, end[1][0], end[1][1], end[2][0], end[2][1]]))
         if bc.max() > 1e-9:
             raise SolverError(f"boundary conditions broken by {bc.max():.3g} (rest to rest, sigma 0 -> 1)")
-        values = self._limit_values(traj, t)
+        values = self._limit_values(s, sd, sdd, sddd)
         traj.fine = (self.path, t, values["jerk"])
         # Zoom into every peak near its limit: ZOOM_POINTS between the neighbours of its sample
         # (the planner resamples finer and refuses what overshoots between these points).
@@ -787,7 +783,7 @@ class Section5Problem:
         if ks.size:
             lo, hi = t[np.maximum(ks - 1, 0)], t[np.minimum(ks + 1, t.size - 1)]
             tz = (lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, ZOOM_POINTS)[None, :]).ravel()
-            for k, x in self._limit_values(traj, tz).items():
+            for k, x in self._limit_values(*traj.path_parameter(tz)).items():
                 ratio[k] = np.maximum(ratio[k], np.abs(x).max(0) / lims[k])
         traj.peak_ratio = ratio
         return ratio
@@ -798,9 +794,9 @@ class Section5Problem:
             lims["effort"] = self.lim.tau
         return lims
 
-    def _limit_values(self, traj, t):
-        """q', q'', q''' [and the torque] of ``traj`` at times t, with the true path."""
-        s, sd, sdd, sddd = traj.path_parameter(t)
+    def _limit_values(self, s, sd, sdd, sddd):
+        """q', q'', q''' [and the torque] at the path parameter's values, with the true path."""
+        s = np.clip(s, 0.0, 1.0)  # as joint_samples has it: the path's last evaluation serves the torque too
         q, qd, qdd, qddd = joint_samples(self.path, s, sd, sdd, sddd)
         out = {"velocity": qd, "acceleration": qdd, "jerk": qddd}
         if self.tm is not None:
