@@ -64,7 +64,7 @@ from . import vias as via_planning
 from .cartesian import CARTESIAN_CONSTANT_VELOCITY, CARTESIAN_KINDS, CARTESIAN_MIN_ENERGY, SECTION5_KINDS
 from .path import CartesianPath
 from .profiles import JOINT_KINDS
-from .trajectory import KnotLaw, PathTrajectory, PiecewiseTrajectory, ProfileTrajectory, RestTrajectory
+from .trajectory import KnotLaw, PathTrajectory, PiecewiseTrajectory, ProfileTrajectory, RestTrajectory, neighbour_zoom
 
 KINDS = JOINT_KINDS + CARTESIAN_KINDS + SECTION5_KINDS
 KINEMATIC, DYNAMIC = "kinematic", "dynamic"
@@ -824,7 +824,7 @@ def _finish(p: MotionPlan, table, knots, effort, direction=None, rtol=LIMIT_RTOL
         k = int(np.argmax(rows[li, :, j]))
         at, share = t[k], rows[li, k, j]
         if li < 3 and not velocity_only:  # a kinematic peak between two resampling points: zoom in
-            tz = np.linspace(t[max(k - 1, 0)], t[min(k + 1, t.size - 1)], 201)
+            tz = neighbour_zoom(t, k, 201)
             rz = p.trajectory.at_time(tz)
             xz = np.abs((rz.qd, rz.qdd, rz.qddd)[li][:, j]) / caps[li][j]
             if xz.max() > share:
@@ -838,10 +838,7 @@ def _zoomed_peaks(traj, t, vals, points=101):
     """Per-order, per-joint maxima of |vals| (the derivatives 1..3 on times t), each zoomed
     into ``points`` exact evaluations between the neighbours of its sample (one batch)."""
     k = np.stack([np.argmax(np.abs(x), axis=0) for x in vals])  # (orders, n)
-    lo, hi = t[np.maximum(k - 1, 0)], t[np.minimum(k + 1, t.size - 1)]
-    u = np.linspace(0.0, 1.0, points)
-    tz = np.sort((lo[..., None] + (hi - lo)[..., None] * u).ravel())
-    r = traj.at_time(tz)
+    r = traj.at_time(neighbour_zoom(t, k, points))
     zoom = (r.qd, r.qdd, r.qddd)
     return [np.maximum(np.abs(x).max(axis=0), np.abs(z).max(axis=0)) for x, z in zip(vals, zoom)]
 

@@ -67,6 +67,7 @@ from .cartesian import CARTESIAN_MIN_ENERGY, CARTESIAN_MINMAX_JERK, SECTION5_KIN
 from .dynamics import TorqueModel, inverse_dynamics, path_coefficients
 from .path import CartesianPath
 from .timing import DurationTooShort
+from .trajectory import neighbour_zoom
 
 N_INTERVALS = 48        # the planner's default (planning.SECTION5_INTERVALS)
 LIMIT_RTOL = 1e-6       # verification tolerance on every limit, relative
@@ -781,9 +782,7 @@ class Section5Problem:
         ks = np.unique(np.concatenate([k[m] for k, m in near]))
         ratio = {k: np.abs(x).max(0) / lims[k] for k, x in values.items()}
         if ks.size:
-            lo, hi = t[np.maximum(ks - 1, 0)], t[np.minimum(ks + 1, t.size - 1)]
-            tz = (lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, ZOOM_POINTS)[None, :]).ravel()
-            for k, x in self._limit_values(*traj.path_parameter(tz)).items():
+            for k, x in self._limit_values(*traj.path_parameter(neighbour_zoom(t, ks, ZOOM_POINTS))).items():
                 ratio[k] = np.maximum(ratio[k], np.abs(x).max(0) / lims[k])
         traj.peak_ratio = ratio
         return ratio

@@ -460,3 +460,11 @@ def _hermite_argmax(fa, da, fb, db, h):
                      np.clip(np.nan_to_num(r2), 0, 1)])
     p = fa + c1 * cand + c2 * cand**2 + c3 * cand**3
     return np.take_along_axis(cand, np.argmax(p, axis=0)[None], 0)[0]
+
+
+def neighbour_zoom(t, k, points):
+    """``points`` times between the neighbours of each sample ``t[k]`` (k any int array), one
+    sorted array: where a peak found on the samples t is looked for exactly."""
+    k = np.asarray(k)
+    lo, hi = t[np.maximum(k - 1, 0)], t[np.minimum(k + 1, t.size - 1)]
+    return np.sort((lo[..., None] + (hi - lo)[..., None] * np.linspace(0.0, 1.0, points)).ravel())
