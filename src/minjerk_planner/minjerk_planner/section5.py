@@ -262,15 +262,19 @@ _NLP_LOCK = threading.Lock()
 _BUILD_LOCKS: dict = {}
 
 
-def _options(kind, warm, fallback=False):
-    if fallback:
+# A solver's IPOPT options: "cold" (from the triangular profile or a primal), "warm" (a
+# neighbour's primal and multipliers), "fallback" (the last try after a failure).
+VARIANTS = ("cold", "warm", "fallback")
+
+
+def _options(kind, variant):
+    if variant == "fallback":
         return {**IPOPT_OPTIONS, **IPOPT_FALLBACK.get(kind, {})}
-    return {**IPOPT_OPTIONS, **IPOPT_KIND.get(kind, {}), **(IPOPT_WARM if warm else {})}
+    return {**IPOPT_OPTIONS, **IPOPT_KIND.get(kind, {}), **(IPOPT_WARM if variant == "warm" else {})}
 
 
-def _nlp_key(kind, N, n, torque, warm, fallback=False):
-    return (kind, int(N), int(n), bool(torque), bool(warm), bool(fallback),
-            tuple(sorted(_options(kind, warm, fallback).items())))
+def _nlp_key(kind, N, n, torque, variant):
+    return (kind, int(N), int(n), bool(torque), variant, tuple(sorted(_options(kind, variant).items())))
 
 
 def _jerk_rows(kind, N):
@@ -367,10 +371,10 @@ def _transcribe(kind, N, n, torque, X=ca.SX):
     return nlp, np.concatenate(lbg), np.concatenate(ubg)
 
 
-def _new_solver(kind, N, n, torque, warm, name, like=None, fallback=False):
+def _new_solver(kind, N, n, torque, variant, name, like=None):
     """A :class:`_Solver`; ``like``, one of the same NLP with other IPOPT
     options, lends its NLP and its derivative functions."""
-    opts = _options(kind, warm, fallback)
+    opts = _options(kind, variant)
     if like is not None:
         nlp, lbg, ubg, solver = like.nlp, like.lbg, like.ubg, like.solver
         opts.update(grad_f=solver.get_function("nlp_grad_f"), jac_g=solver.get_function("nlp_jac_g"),
@@ -391,11 +395,12 @@ class _Solver:
     lock: threading.Lock = field(default_factory=threading.Lock)
 
 
-def shared_solver(kind, n_intervals, n_joints, torque, warm=False, fallback=False):
-    """The process-wide solver of this structure (built on first use, then reused for
-    every path), a :class:`_Solver`; ``fallback``: the one with ``IPOPT_FALLBACK``'s
-    options. Thread-safe; one build per key."""
-    key = _nlp_key(kind, n_intervals, n_joints, torque, warm, fallback)
+def shared_solver(kind, n_intervals, n_joints, torque, variant="cold"):
+    """The process-wide solver of this structure and ``variant`` (``VARIANTS``; built on
+    first use, then reused for every path), a :class:`_Solver`. Thread-safe; one build per key."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown solver variant {variant!r}; known: {', '.join(VARIANTS)}")
+    key = _nlp_key(kind, n_intervals, n_joints, torque, variant)
     with _NLP_LOCK:
         if key in _NLP_CACHE:
             return _NLP_CACHE[key]
@@ -404,10 +409,9 @@ def shared_solver(kind, n_intervals, n_joints, torque, warm=False, fallback=Fals
         with _NLP_LOCK:
             if key in _NLP_CACHE:
                 return _NLP_CACHE[key]
-        like = shared_solver(kind, n_intervals, n_joints, torque, False) if warm or fallback else None
-        tag = "_warm" if warm else "_fallback" if fallback else ""
-        built = _new_solver(kind, n_intervals, n_joints, torque, warm, f"section5_{kind}_N{n_intervals}{tag}", like,
-                            fallback)
+        like = shared_solver(kind, n_intervals, n_joints, torque) if variant != "cold" else None
+        built = _new_solver(kind, n_intervals, n_joints, torque, variant,
+                            f"section5_{kind}_N{n_intervals}_{variant}", like)
         with _NLP_LOCK:
             _NLP_CACHE[key] = built
         return built
@@ -416,15 +420,15 @@ def shared_solver(kind, n_intervals, n_joints, torque, warm=False, fallback=Fals
 SOLVER_KINDS = SECTION5_KINDS + ("min_time",)
 
 
-def prebuild(n_joints=6, n_intervals=N_INTERVALS, torque=True, kinds=SOLVER_KINDS, warm=(False, True)):
+def prebuild(n_joints=6, n_intervals=N_INTERVALS, torque=True, kinds=SOLVER_KINDS, variants=("cold", "warm")):
     """Build the shared NLP solvers now (e.g. at a planner's start-up, in a thread) so that
     the first request of the process does not pay for them. Returns the seconds spent."""
     t0 = _time.perf_counter()
     for kind in kinds:
         if kind not in SOLVER_KINDS:
             raise ValueError(f"unknown solver kind {kind!r}; known: {', '.join(SOLVER_KINDS)}")
-        for w in warm:
-            shared_solver(kind, n_intervals, n_joints, torque, w)
+        for v in variants:
+            shared_solver(kind, n_intervals, n_joints, torque, v)
     return _time.perf_counter() - t0
 
 
@@ -518,8 +522,8 @@ class Section5Problem:
             x.append(dynamic_timing._torque_x_max(m * f2 + c * f1**2, d * f1, e, lim.tau))
         return float(1.0 / min(np.min(xx) for xx in x))
 
-    def _solver(self, kind, warm=False, fallback=False):
-        return shared_solver(kind, self.N, self.n, self.tm is not None, warm, fallback)
+    def _solver(self, kind, variant="cold"):
+        return shared_solver(kind, self.N, self.n, self.tm is not None, variant)
 
     def _velocity_share(self, functions, scale):
         """max_i |g_i'| / v_i (backed off) per point: s' times it is the binding velocity ratio."""
@@ -629,7 +633,7 @@ class Section5Problem:
         # path and R): another R's multipliers sent IPOPT's warm start to 'infeasible'.
         hot = multipliers and warm is not None and warm.ipopt.get("owner") is self and warm.ipopt.get("kind") == kind
         hot = hot and not fallback
-        entry = self._solver(kind, hot, fallback)
+        entry = self._solver(kind, "fallback" if fallback else "warm" if hot else "cold")
         solver, lbg, ubg = entry.solver, entry.lbg, entry.ubg
         lbx, ubx = self._bounds(kind, scale)
         if kind == "min_time" and warm is not None:

@@ -318,8 +318,8 @@ def test_prebuild_builds_what_solve_uses(joint_problems):
     prob = joint_problems[16]
     took = s5.prebuild(n_joints=6, n_intervals=16, torque=False)
     assert took >= 0.0
-    key = s5._nlp_key(ENERGY, 16, 6, False, True)
-    assert key in s5._NLP_CACHE and prob._solver(ENERGY, True) is s5._NLP_CACHE[key]
+    key = s5._nlp_key(ENERGY, 16, 6, False, "warm")
+    assert key in s5._NLP_CACHE and prob._solver(ENERGY, "warm") is s5._NLP_CACHE[key]
     with pytest.raises(ValueError, match="unknown solver kind"):
         s5.prebuild(kinds=("cartesian_triangular",))
 
@@ -330,7 +330,7 @@ def test_planning_prebuild_is_what_plan_uses(line):
     with pytest.raises(planning.PlanningError, match="unknown Section 5 kinds"):
         planning.prebuild_section5(TABLE, kinds=("minmax_jerk",))
     planning.prebuild_section5(TABLE, kinds=())  # the minimum-time solvers only
-    built = s5._NLP_CACHE[s5._nlp_key("min_time", planning.SECTION5_INTERVALS, TABLE.n, True, False)]
+    built = s5._NLP_CACHE[s5._nlp_key("min_time", planning.SECTION5_INTERVALS, TABLE.n, True, "cold")]
     problem, _ = planning._section5_problem(line, TABLE, None)
     assert problem._solver("min_time") is built
 
