@@ -830,7 +830,6 @@ def _finish(p: MotionPlan, table, knots, effort, direction=None, rtol=LIMIT_RTOL
             if xz.max() > share:
                 at, share = tz[int(np.argmax(xz))], xz.max()
         p.binding_limit = _describe(table, int(j), _LIMIT_NAMES[li], at) + f" ({share:.6f} of its limit)"
-
     return p
 
 
