@@ -169,6 +169,10 @@ def test_a_goal_planned_from_the_desired_state_ahead_takes_over_without_a_jump(a
         c.reset()
     assert r1.error_code == r1.PREEMPTED and to_ns(r1.summary.header.stamp) == ts, r1.error_string
     assert r2.error_code == r2.SUCCESSFUL, r2.error_string
+    # The result can come before the 1 kHz tracking stream: a loaded test process reads that
+    # stream behind the sim. Wait until it has read past the new motion's end.
+    T_end = ts + int(round(tr.duration * 1e9))
+    c.wait(lambda: c.errors and to_ns(c.errors[-1].header.stamp) >= T_end, 60, "the tracking stream past the motion")
     by = {to_ns(m.header.stamp): m for m in c.errors}
     ms = 1_000_000
     before = [k for k in by if ts - 30 * ms <= k < ts]
