@@ -38,11 +38,21 @@ def _release(node):
 
 
 def test_foreign_commander_refused_counted_reported_and_release_reset_free_the_arm(launch, rclpy_node, gravity):
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
     sim = start_sim(launch, profile="ideal", mode="lockstep", initial_positions=Q0, diagnostics_period=0.2)
+    # Free at start-up: read before anyone commands (a commander's own reader can match after
+    # its first command has claimed the arm, and a depth-1 latched topic then shows the claim only).
+    first = []
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    watch = rclpy_node.create_subscription(String, "/puma_sim/commander", lambda m: first.append(m.data), latched)
+    assert spin_until(rclpy_node, lambda: first, 10.0), "no /puma_sim/commander message"
+    rclpy_node.destroy_subscription(watch)
+    assert first[0] == "", f"free at start-up, published before the claim: {first}"
     ours = SimClient(rclpy_node, commander=lambda q, qd, ns: gravity(q))
     ours.wait_steps(50, proc=sim)
     assert spin_until(rclpy_node, lambda: ours.holders[-1:] == [TEST_ID], 5.0), ours.holders
-    assert ours.holders[0] == "", "free at start-up, published before the claim"
 
     intruder = SimClient(rclpy_node, commander=lambda q, qd, ns: gravity(q) + PUSH, commander_id=INTRUDER)
     n = len(ours.states)
