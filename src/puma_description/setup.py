@@ -14,6 +14,7 @@ setup(
         ("share/" + package_name + "/urdf", glob.glob("urdf/*.urdf")),
         # The suite's one config directory lives at the workspace root.
         ("share/" + package_name + "/config", glob.glob("../../config/*.yaml") + glob.glob("../../config/*.xml")),
+        ("share/" + package_name + "/config/robots", glob.glob("../../config/robots/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -1,0 +1,138 @@
+"""Kinematics of a robot's chain from its URDF: FK, the geometric Jacobian and its first two
+derivatives along a motion, vectorised over any leading axes (numpy; Pinocchio computes the
+same per configuration, and ``test_chain.py`` holds these to it).
+
+Frames: everything is in ``base_link``; the Jacobian maps joint rates to the tip's twist
+``[v; w]`` (the linear velocity of the tip point, then the angular velocity, both in
+``base_link``: Pinocchio's LOCAL_WORLD_ALIGNED). Along a motion ``q(s)`` with ``q' = v`` and
+``q'' = a``, ``J' = dJ/ds`` and ``J'' = d2J/ds2`` come from the joint axes and points and
+their rates (sums over the joints below each one, as cumulative sums), so the path's
+``g'``, ``g''``, ``g'''`` follow from the Jacobian and its derivatives, not from difference
+stencils.
+
+Revolute (and continuous) joints only: the robot loader refuses prismatic chain joints.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+def _skew_rot(axis, q):
+    """Rotation matrices ``q.shape + (3, 3)`` about the unit ``axis`` by angles ``q`` (Rodrigues)."""
+    k = axis
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    s, c = np.sin(q)[..., None, None], np.cos(q)[..., None, None]
+    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+
+
+def _excl_cumsum(x):
+    """Sums over the joints below each index (axis -2): ``out[..., i, :] = sum_{k<i} x[..., k, :]``."""
+    out = np.cumsum(x, axis=-2)
+    out = np.roll(out, 1, axis=-2)
+    out[..., 0, :] = 0.0
+    return out
+
+
+class ChainKinematics:
+    """FK and Jacobians of ``robot``'s chain (a :class:`puma_description.robot.Robot`)."""
+
+    def __init__(self, robot):
+        self.robot = robot
+        self.n = robot.n
+        self._origins = np.stack([j.origin for j in robot.chain])  # (n, 4, 4)
+        self._axes = np.stack([j.axis for j in robot.chain])  # (n, 3)
+        self._tip = robot.tip_offset
+
+    # ------------------------------------------------------------------ positions
+    def frames(self, q):
+        """``(T_tip (..., 4, 4), z (..., n, 3) joint axes, p (..., n, 3) joint points)`` in base_link."""
+        q = np.asarray(q, dtype=float)
+        if q.shape[-1] != self.n:
+            raise ValueError(f"joint vectors need {self.n} values, got shape {q.shape}")
+        lead = q.shape[:-1]
+        R = np.broadcast_to(np.eye(3), lead + (3, 3))
+        p = np.zeros(lead + (3,))
+        z = np.empty(lead + (self.n, 3))
+        pts = np.empty(lead + (self.n, 3))
+        for i in range(self.n):  # a loop over joints (<= 7), every configuration at once
+            O = self._origins[i]
+            p = p + R @ O[:3, 3]
+            R = R @ O[:3, :3]
+            z[..., i, :] = R @ self._axes[i]
+            pts[..., i, :] = p
+            R = R @ _skew_rot(self._axes[i], q[..., i])
+        T = np.zeros(lead + (4, 4))
+        T[..., :3, :3] = R @ self._tip[:3, :3]
+        T[..., :3, 3] = p + R @ self._tip[:3, 3]
+        T[..., 3, 3] = 1.0
+        return T, z, pts
+
+    def fkine(self, q) -> np.ndarray:
+        """Tip poses ``(..., 4, 4)`` in base_link."""
+        return self.frames(q)[0]
+
+    def jacobian(self, q) -> np.ndarray:
+        """Geometric Jacobian ``(..., 6, n)``: rows ``[v; w]`` of the tip in base_link."""
+        T, z, p = self.frames(q)
+        return self._jacobian(T, z, p)
+
+    @staticmethod
+    def _jacobian(T, z, p):
+        r = T[..., None, :3, 3] - p
+        return np.concatenate([np.cross(z, r), z], axis=-1).swapaxes(-1, -2)
+
+    # ------------------------------------------------------------------ rates
+    def derivatives(self, q, v, a=None):
+        """``(T, J, J', J'')`` at ``q`` moving with ``q' = v`` and ``q'' = a`` (``J''`` only
+        when ``a`` is given, else None); shapes ``(..., 4, 4)``, ``(..., 6, n)``."""
+        T, z, p = self.frames(q)
+        v = np.asarray(v, dtype=float)[..., :, None]
+        pe = T[..., None, :3, 3]
+        J = self._jacobian(T, z, p)
+        vz = v * z
+        w = _excl_cumsum(vz)  # angular velocity of the link each axis is fixed in
+        w_e = vz.sum(axis=-2, keepdims=True)
+        zd = np.cross(w, z)
+        c = _excl_cumsum(np.cross(vz, p))
+        pd = np.cross(w, p) - c  # velocity of each joint point
+        pd_e = np.cross(w_e, pe) - c[..., -1:, :] - np.cross(vz[..., -1:, :], p[..., -1:, :])
+        r, rd = pe - p, pd_e - pd
+        J1 = np.concatenate([np.cross(zd, r) + np.cross(z, rd), zd], axis=-1).swapaxes(-1, -2)
+        if a is None:
+            return T, J, J1, None
+        a = np.asarray(a, dtype=float)[..., :, None]
+        u = a * z + v * zd  # d/ds of v_k z_k
+        wd = _excl_cumsum(u)
+        wd_e = u.sum(axis=-2, keepdims=True)
+        zdd = np.cross(wd, z) + np.cross(w, zd)
+        d = np.cross(u, p)
+        e = np.cross(vz, pd)
+        dd, ee = _excl_cumsum(d), _excl_cumsum(e)
+        pdd = np.cross(wd, p) - dd + np.cross(w, pd) - ee
+        pdd_e = (np.cross(wd_e, pe) - d.sum(axis=-2, keepdims=True) + np.cross(w_e, pd_e)
+                 - e.sum(axis=-2, keepdims=True))
+        rdd = pdd_e - pdd
+        J2 = np.concatenate([np.cross(zdd, r) + 2.0 * np.cross(zd, rd) + np.cross(z, rdd), zdd],
+                            axis=-1).swapaxes(-1, -2)
+        return T, J, J1, J2
+
+
+def pose_error(T_goal, T) -> np.ndarray:
+    """``(..., 6)``: ``[p_goal - p; log(R_goal R^T)]`` in base_link (the twist that reaches
+    ``T_goal`` from ``T`` to first order, in the Jacobian's frame)."""
+    e = np.empty(np.broadcast_shapes(np.shape(T_goal), np.shape(T))[:-2] + (6,))
+    e[..., :3] = T_goal[..., :3, 3] - T[..., :3, 3]
+    Rerr = T_goal[..., :3, :3] @ np.swapaxes(T[..., :3, :3], -1, -2)
+    flat = Rerr.reshape(-1, 3, 3)
+    e[..., 3:] = Rotation.from_matrix(flat).as_rotvec().reshape(e.shape[:-1] + (3,))
+    return e
+
+
+def min_norm_solve(J, b):
+    """``x = J^T (J J^T)^-1 b`` (``J (..., 6, n)``, n >= 6): the least-norm solution of
+    ``J x = b``; for a square J, ``J^-1 b``."""
+    if J.shape[-1] == J.shape[-2]:
+        return np.linalg.solve(J, b[..., None])[..., 0]
+    y = np.linalg.solve(J @ np.swapaxes(J, -1, -2), b[..., None])
+    return (np.swapaxes(J, -1, -2) @ y)[..., 0]
