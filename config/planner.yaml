@@ -2,12 +2,11 @@
 #   --ros-args --params-file config/planner.yaml, the path relative to the repository
 # root). The schema (types, ranges, choices, read-only) is minjerk_planner/node.py's
 # SCHEMA; `ros2 param describe /minjerk_planner <name>` shows it. Limits and kinematics
-# come from the PUMA table, not from here.
+# come from the robot file (config/robots/<robot>.yaml), not from here.
 minjerk_planner:
   ros__parameters:
     start_type_description_service: false   # rclpy built-in service nobody here uses; one entity less in the wait set
-    # joint_names: [...]      # read-only; not set = the PUMA table's joint names
-    # limits_file: /path.yaml # read-only; not set = the installed config/puma560.yaml
+    robot: puma560            # read-only; a name in config/robots or a robot file's path (all three nodes take the same)
     default_kind: minmax_jerk # changeable at run time
     sample_period: 0.01       # s, > 0; changeable at run time; requests may ask for another (0 = this)
     max_waypoints: 50         # most waypoints per time_parameterize request (2..100); bounds its cost

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import kinematics as kin
 from .path import CartesianPath
 from .profiles import Samples
 from .trajectory import ConstantVelocityLaw, PathTrajectory, TriangularLaw, path_unit_peaks
@@ -83,8 +82,7 @@ def t_min_of_path(kind, path: CartesianPath, table):
 def check_samples(path: CartesianPath, q, t):
     """Raise IKError if sampled joint angles ``q`` ``(m, 6)`` at times ``t`` leave the limits or
     come near a singularity (the check grid's test, for the samples between its points)."""
-    kin.check_path_joints(q, path.table, path.configuration,
-                          where=lambda k: f"the sample at t = {t[k]:.6g} s")
+    path.check_joints(q, where=lambda k: f"the sample at t = {t[k]:.6g} s")
 
 
 def cartesian_samples(kind, T_start, T_goal, q_start, T, t, table, configuration=None) -> Samples:

@@ -72,21 +72,26 @@ class TorqueModel:
 
 def build_torque_model(table=None, urdf_path=None, armature: bool = True,
                        friction: bool = True) -> TorqueModel:
-    """The torque model of the PUMA ``table`` (default ``load_table()``) on ``urdf_path``
-    (default :func:`default_urdf_path`). ``armature=False`` / ``friction=False`` drop
-    the rotor inertia / the friction (the ideal plant's model)."""
+    """The torque model of the robot ``table`` (a ``puma_description.robot.Robot``, default
+    the suite's default robot; a bare PUMA table is read with the PUMA's URDF) on its URDF
+    (``urdf_path`` overrides it). ``armature=False`` / ``friction=False`` drop the rotor
+    inertia / the friction (the ideal plant's model)."""
     if table is None:
-        from puma_description import load_table
+        from puma_description.robot import load_robot
 
-        table = load_table()
-    path = pathlib.Path(urdf_path) if urdf_path else default_urdf_path()
-    if not path.exists():
-        raise FileNotFoundError(f"URDF {path} does not exist")
-    model = pin.buildModelFromUrdf(str(path))
+        table = load_robot()
+    if urdf_path is None and hasattr(table, "pin_model"):
+        model = table.pin_model()
+        path = table.urdf_path
+    else:
+        path = pathlib.Path(urdf_path) if urdf_path else default_urdf_path()
+        if not path.exists():
+            raise FileNotFoundError(f"URDF {path} does not exist")
+        model = pin.buildModelFromUrdf(str(path))
     n = table.n
     names = list(model.names)[1:]
     if model.nq != n or model.nv != n or names != list(table.joint_names):
-        raise ValueError(f"{path}: joints {names} (nq={model.nq}) differ from the table's "
+        raise ValueError(f"{path}: joints {names} (nq={model.nq}) differ from the robot's "
                          f"{list(table.joint_names)}; the torque model needs the same joints in the same order")
     model.armature = np.asarray(table.armature, float).copy() if armature else np.zeros(n)
     z = np.zeros(n)

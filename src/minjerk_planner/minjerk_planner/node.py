@@ -73,27 +73,17 @@ from minjerk_common.spin import run
 from minjerk_common.stamps import seconds_to_ns, set_ns, split_ns, to_ns
 from minjerk_interfaces.action import ExecuteTrajectory
 from minjerk_interfaces.srv import DesiredState, PlanMotion, TimeParameterize
-from puma_description import load_table
+from puma_description.robot import RobotFileError, load_robot
 
 from .planning import (JOINT_KINDS, KINDS, MAX_VIAS, MotionRequest, PlanningError, goal_pose_of, plan, plan_waypoints,
                        prebuild_section5)
 from .profiles import MIN_ENERGY
 
 
-def _unique(values) -> str | None:
-    dup = sorted({v for v in values if list(values).count(v) > 1})
-    if dup:
-        return f"joint_names repeat {dup}"
-    if any(not v for v in values):
-        return "joint_names has an empty name"
-    return None
-
-
 SCHEMA = (
-    Param("joint_names", None, "Joint names of the trajectories, in the PUMA table's order; not set = the "
-          "table's names.", type="string_array", read_only=True, check=_unique),
-    Param("limits_file", None, "Path to the PUMA table (config/puma560.yaml): kinematics and joint limits; "
-          "not set = the installed one.", type="string", read_only=True),
+    Param("robot", "puma560", "The robot: a name in config/robots (puma560, ur5, panda, ...) or a robot file's "
+          "path (URDF, chain, joint limits, actuators, IK); planning's kinematics, limits and joint names come "
+          "from it.", type="string", read_only=True),
     Param("default_kind", "minmax_jerk", "Profile used when a request leaves kind empty.", choices=KINDS),
     Param("sample_period", 0.01, "Sample period of returned trajectories when a request gives 0. The "
           "controller interpolates between samples with quintic Hermite splines.", unit="s",
@@ -507,21 +497,16 @@ class PlannerNode(Node):
         super().__init__(names.PLANNER_NODE, **kwargs)
         self.params = ParameterSet(self, SCHEMA)
         try:
-            self.table = load_table(self.params.limits_file)
-        except Exception as e:  # noqa: BLE001 - any unreadable table is a start-up error
-            raise ParameterError(f"parameter limits_file {self.params.limits_file!r}: cannot load the PUMA "
-                                 f"table: {type(e).__name__}: {e}") from None
-        names_ = self.params.joint_names
-        self.joint_names = tuple(names_) if names_ is not None else tuple(self.table.joint_names)
-        if len(self.joint_names) != self.table.n:
-            raise ParameterError(f"parameter joint_names has {len(self.joint_names)} names; the arm has "
-                                 f"{self.table.n} joints")
+            self.table = load_robot(self.params.robot)
+        except (RobotFileError, OSError) as e:
+            raise ParameterError(f"parameter robot {self.params.robot!r}: {e}") from None
+        self.joint_names = tuple(self.table.joint_names)
         self.state = JointStateReader(self.context, self.joint_names)
         self.service = PlanService(self)
         if self.params.prebuild_section5:
             threading.Thread(target=self._prebuild_section5, name="prebuild_section5", daemon=True).start()
         self.get_logger().info(
-            f"serving {names.PLAN_MOTION}; table {self.table.source}; default kind {self.params.default_kind}, "
+            f"serving {names.PLAN_MOTION}; robot {self.table.describe()}; default kind {self.params.default_kind}, "
             f"sample period {self.params.sample_period} s; execute via {names.EXECUTE_TRAJECTORY}")
 
     def _prebuild_section5(self):

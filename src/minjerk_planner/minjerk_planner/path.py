@@ -78,8 +78,16 @@ def check_start(T_start, T_goal, q_start, table, configuration=None):
     return T0, T1, q_start, conf
 
 
+def uses_closed_form(robot) -> bool:
+    """True for the PUMA's closed form (a PUMA table, or a robot file with ``ik: puma560``)."""
+    return getattr(robot, "ik", "puma560") == "puma560"
+
+
 class CartesianPath:
     """``g(s)``: the joint angles along the line and slerp from ``T_start`` to ``T_goal``.
+
+    On a robot with numeric IK the instance is a ``continuation.ContinuationPath`` (same
+    protocol, the joint image by continuation from the start with analytic derivatives).
 
     ``q_start`` (6,) are the start's joint angles: they fix the configuration
     (unless ``configuration`` is given) and the 2 pi branch; ``g`` returns
@@ -92,10 +100,21 @@ class CartesianPath:
     ``grid`` ``(4, K, dof)``: g, g', g'', g''' on it.
     """
 
+    def __new__(cls, T_start, T_goal, q_start, table, configuration=None):
+        if cls is CartesianPath and not uses_closed_form(table):
+            from .continuation import ContinuationPath
+
+            return object.__new__(ContinuationPath)
+        return object.__new__(cls)
+
     def __init__(self, T_start, T_goal, q_start, table, configuration=None):
         T0, T1, q_start, conf = check_start(T_start, T_goal, q_start, table, configuration)
         self.table, self.q_start, self.configuration = table, q_start, conf
         self._conf = kin.CONFIGURATIONS.index(conf)
+        self._set_line(T0, T1, 6)
+        self._solve_grid()
+
+    def _set_line(self, T0, T1, dof):
         self.T_start, self.T_goal = T0, T1
         self.p0, self.p1 = T0[:3, 3].copy(), T1[:3, 3].copy()
         self._R0 = Rotation.from_matrix(T0[:3, :3])
@@ -108,11 +127,10 @@ class CartesianPath:
         k = self._w / self.rotation_angle if self.rotation_angle > 0 else np.zeros(3)
         K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
         self._R0K, self._R0K2 = self._R0m @ K, self._R0m @ K @ K
-        self.dof = 6
+        self.dof = dof
         self.is_point = self.path_length < POINT_TOL and self.rotation_angle < POINT_TOL
         self.path_interval = np.array([0.0, 1.0])
         self._last = None  # (s, order, derivatives) of the last __call__
-        self._solve_grid()
 
     # ------------------------------------------------------------------ geometry
     def pose(self, s) -> np.ndarray:
@@ -199,9 +217,17 @@ class CartesianPath:
             g = d[order]
         return g[0] if scalar else g
 
+    def check_joints(self, q, where=None):
+        """Raise IKError naming the first of the joint vectors ``q`` ``(m, n)`` on this path that
+        comes near a singularity or leaves the joint limits (the check grid's test)."""
+        kin.check_path_joints(q, self.table, self.configuration, where=where)
+
+    def fkine(self, q) -> np.ndarray:
+        return kin.fkine(q, self.table)
+
     def line_error(self, q) -> np.ndarray:
-        """Distance (m) of the tool point FK(q) (m, 6) from the segment."""
-        p = kin.fkine(np.atleast_2d(q), self.table)[:, :3, 3]
+        """Distance (m) of the tool point FK(q) (m, n) from the segment."""
+        p = self.fkine(np.atleast_2d(q))[:, :3, 3]
         a, b = self.p0, self.p1
         L2 = float(np.dot(b - a, b - a))
         u = np.clip((p - a) @ (b - a) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(p))

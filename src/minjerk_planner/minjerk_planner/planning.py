@@ -59,7 +59,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import boundary, cartesian, dynamic_timing, kinematics, profiles, timing
+from . import boundary, cartesian, dynamic_timing, ik, kinematics, profiles, timing
 from . import vias as via_planning
 from .cartesian import CARTESIAN_CONSTANT_VELOCITY, CARTESIAN_KINDS, CARTESIAN_MIN_ENERGY, SECTION5_KINDS
 from .path import CartesianPath
@@ -289,7 +289,7 @@ def _validate_common(req: MotionRequest, table):
     config = ""
     if req.configuration:
         try:
-            config = kinematics.parse_configuration(req.configuration)
+            config = ik.for_robot(table).parse_configuration(req.configuration)
         except ValueError as e:
             raise PlanningError(str(e)) from None
     return n, dt, d, q0, config
@@ -375,19 +375,24 @@ def plan(req: MotionRequest, table) -> MotionPlan:
             boundary.check_state("start", boundary.State(q0, qd0, qdd0), _limits(table))
         except boundary.Infeasible as e:
             raise PlanningError(str(e)) from None
+    solver = ik.for_robot(table)
+    ik_note = ""
     try:
         if req.goal_joints is not None:
             qf = _vector("goal joints", req.goal_joints, n)
             _check_limits("goal joints", qf, table)
             Tf = None  # only the Cartesian kinds need the poses
-            goal_config = kinematics.configuration_of(qf, table)
+            goal_config = solver.configuration_of(qf)
         else:
+            if n < 6:
+                raise PlanningError(f"a goal pose fixes 6 coordinates (position and orientation); this robot "
+                                    f"has {n} joints: give goal joints")
             Tf = _goal_pose(req)
             qf = None
             goal_config = None
         if kind in JOINT_KINDS:
             if qf is None:
-                qf, goal_config = kinematics.ikine(Tf, table, configuration=config or None, q_near=q0)
+                qf, goal_config, ik_note = solver.ikine(Tf, configuration=config or None, q_near=q0)
             elif config and config != goal_config:
                 raise PlanningError(
                     f"goal joints are in configuration {goal_config!r}, not the requested {config!r}")
@@ -396,15 +401,25 @@ def plan(req: MotionRequest, table) -> MotionPlan:
             if moving or has_vias:
                 for k, v in enumerate(via_q):
                     _check_limits(f"via {k + 1}", v, table)
-                return _plan_beyond(kind, q0, qd0, qdd0, via_q, qf, duration, dt, table, goal_config)
-            return _plan_joint(kind, q0, qf, duration, dt, table, goal_config, timing_)
-        T0 = kinematics.fkine(q0, table)
-        Tf = kinematics.fkine(qf, table) if Tf is None else Tf
+                return _noted(_plan_beyond(kind, q0, qd0, qdd0, via_q, qf, duration, dt, table, goal_config),
+                              ik_note)
+            return _noted(_plan_joint(kind, q0, qf, duration, dt, table, goal_config, timing_), ik_note)
+        if n < 6:
+            raise PlanningError(f"{kind} moves the tool on a 6-D line (position and orientation); this robot "
+                                f"has {n} joints: use a joint kind ({', '.join(JOINT_KINDS)})")
+        T0 = solver.fkine(q0)
+        Tf = solver.fkine(qf) if Tf is None else Tf
         if kind in SECTION5_KINDS:
             return _plan_section5(kind, q0, T0, Tf, duration, dt, table, config, weights)
         return _plan_cartesian(kind, q0, T0, Tf, duration, dt, table, config, timing_)
     except kinematics.IKError as e:
         raise PlanningError(str(e)) from None
+
+
+def _noted(p: MotionPlan, note: str) -> MotionPlan:
+    if note:
+        p.message = f"{p.message}; goal IK: {note}"
+    return p
 
 
 def _limits(table) -> boundary.Limits:
@@ -415,12 +430,13 @@ def _limits(table) -> boundary.Limits:
 
 def _solve_via_poses(rows, q0, table) -> np.ndarray:
     """Joint angles of each via pose, by IK in the start's configuration, each nearest the one before."""
-    conf = kinematics.configuration_of(q0, table)
+    solver = ik.for_robot(table)
+    conf = solver.configuration_of(q0)
     out, near = [], q0
     for k, r in enumerate(rows):
         try:
             T = kinematics.pose_from_pnoa(r[0:3], r[3:6], r[6:9], r[9:12])
-            q, _ = kinematics.ikine(T, table, configuration=conf, q_near=near)
+            q, _, _ = solver.ikine(T, configuration=conf, q_near=near)
         except ValueError as e:  # IKError is a ValueError
             raise PlanningError(f"via pose {k + 1} (in the start's configuration {conf!r}): {e}") from None
         out.append(q)
@@ -538,7 +554,7 @@ def _plan_cartesian(kind, q0, T0, Tf, duration, dt, table, config, timing_=KINEM
 
 
 def _start_configuration(q0, table, config):
-    start_config = kinematics.configuration_of(q0, table)
+    start_config = ik.for_robot(table).configuration_of(q0)
     if config and config != start_config:
         raise PlanningError(
             f"the Cartesian kinds move in the start's configuration ({start_config!r}); "
@@ -732,7 +748,7 @@ def plan_waypoints(waypoints, table, kind: str = profiles.MIN_ENERGY, duration: 
     r = traj.at_time(t)
     pk = tp.peaks
     p = MotionPlan(kind, table.joint_names, t, r.q, r.qd, r.qdd, r.qddd, T, float(shortest.duration), np.empty(0),
-                   pk.velocity, pk.acceleration, pk.jerk, kinematics.configuration_of(P[0], table),
+                   pk.velocity, pk.acceleration, pk.jerk, ik.for_robot(table).configuration_of(P[0]),
                    f"timed {P.shape[0]} waypoints with {kind}: T = {T:.4f} s (shortest {shortest.duration:.4f} s), "
                    f"{t.size} samples", traj, via_times=np.asarray(tp.waypoint_times, float))
     return _finish(p, table, knots, effort=False, check_position=True, scale_binding=False)

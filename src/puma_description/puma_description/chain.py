@@ -86,10 +86,14 @@ class ChainKinematics:
     def derivatives(self, q, v, a=None):
         """``(T, J, J', J'')`` at ``q`` moving with ``q' = v`` and ``q'' = a`` (``J''`` only
         when ``a`` is given, else None); shapes ``(..., 4, 4)``, ``(..., 6, n)``."""
-        T, z, p = self.frames(q)
+        frames = self.frames(q)
+        return (frames[0], self._jacobian(*frames)) + self.rates(frames, v, a)
+
+    def rates(self, frames, v, a=None):
+        """``(J', J'')`` from ``frames(q)`` (see :meth:`derivatives`; ``J''`` None without ``a``)."""
+        T, z, p = frames
         v = np.asarray(v, dtype=float)[..., :, None]
         pe = T[..., None, :3, 3]
-        J = self._jacobian(T, z, p)
         vz = v * z
         w = _excl_cumsum(vz)  # angular velocity of the link each axis is fixed in
         w_e = vz.sum(axis=-2, keepdims=True)
@@ -100,7 +104,7 @@ class ChainKinematics:
         r, rd = pe - p, pd_e - pd
         J1 = np.concatenate([np.cross(zd, r) + np.cross(z, rd), zd], axis=-1).swapaxes(-1, -2)
         if a is None:
-            return T, J, J1, None
+            return J1, None
         a = np.asarray(a, dtype=float)[..., :, None]
         u = a * z + v * zd  # d/ds of v_k z_k
         wd = _excl_cumsum(u)
@@ -115,7 +119,7 @@ class ChainKinematics:
         rdd = pdd_e - pdd
         J2 = np.concatenate([np.cross(zdd, r) + 2.0 * np.cross(zd, rd) + np.cross(z, rdd), zdd],
                             axis=-1).swapaxes(-1, -2)
-        return T, J, J1, J2
+        return J1, J2
 
 
 def pose_error(T_goal, T) -> np.ndarray:

@@ -151,6 +151,17 @@ class Robot:
                                  f"the robot file as {self.joint_names}")
         return model
 
+    def __getattr__(self, name):
+        # The PUMA's closed-form kinematics reads its DH numbers (a, d, alpha, offset, ...) from the
+        # table: a robot that has one lends them; its limits and actuators stay the robot's own.
+        table = self.__dict__.get("table")
+        if table is not None and not name.startswith("_"):
+            try:
+                return getattr(table, name)
+            except AttributeError:
+                pass
+        raise AttributeError(f"robot {self.__dict__.get('name')!r} has no {name!r}")
+
     def within_limits(self, q, tol: float = 1e-9) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         return np.all((q >= self.q_min - tol) & (q <= self.q_max + tol), axis=-1)
