@@ -302,7 +302,7 @@ def test_parameters_valid_change_takes_effect_invalid_is_refused(arm):
     for name, value, words in (("natural_frequency", -5.0, "natural_frequency"),
                                ("natural_frequency", float("nan"), "natural_frequency"),
                                ("new_trajectory_policy", "bogus", "one of replace, reject"),
-                               ("urdf_path", "/tmp/x.urdf", "read-only")):
+                               ("robot", "ur5", "read-only")):
         r = _set(c, **{name: value})
         assert not r.successful and words in r.reason, (name, r.reason)
     assert _get(c, "natural_frequency").double_value == 40.0

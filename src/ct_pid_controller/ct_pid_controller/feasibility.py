@@ -14,9 +14,9 @@ and the first problem found. What is checked, in order:
 3. limits on the interpolated curve the controller will follow (its own quintic
    Hermite), not only at the knots: every segment is resampled at spacing
    <= :data:`CHECK_STEP` and at least :data:`MIN_SUBSAMPLES` points inside; joint
-   position, velocity, acceleration (and jerk when the table has ``j_max``) against
-   the PUMA table (v/a/j within a relative ``slack``, default :data:`LIMIT_SLACK`),
-   vectorised over chunks of samples;
+   position, velocity, acceleration and jerk (when ``Limits.j_max`` is given) against
+   the robot's limits (:meth:`Limits.from_robot`; v/a/j within a relative ``slack``,
+   default :data:`LIMIT_SLACK`), vectorised over chunks of samples;
 4. torque (when a dynamics function is given): the feedforward torque of the
    controller's model (rnea plus friction) over the resampled points (which start every
    segment at its knot) and the last knot, thinned evenly to at most
@@ -89,11 +89,15 @@ class Limits(NamedTuple):
     j_max: np.ndarray | None = None
 
     @classmethod
-    def from_table(cls, table) -> "Limits":
-        j = getattr(table, "j_max", None)
-        return cls(*(np.asarray(x, dtype=float) for x in (table.q_min, table.q_max, table.v_max,
-                                                          table.a_max, table.tau_max)),
+    def from_robot(cls, robot) -> "Limits":
+        """The robot's limits (``q_min q_max v_max a_max tau_max j_max``, chain order)."""
+        j = getattr(robot, "j_max", None)
+        return cls(*(np.asarray(x, dtype=float) for x in (robot.q_min, robot.q_max, robot.v_max,
+                                                          robot.a_max, robot.tau_max)),
                    None if j is None else np.asarray(j, dtype=float))
+
+    #: the same from anything with those attributes (a PumaTable has them)
+    from_table = from_robot
 
 
 def _hand_over_gil() -> None:

@@ -59,19 +59,23 @@ class Gains(NamedTuple):
     ki: np.ndarray
 
 
-def gains_from_natural_frequency(omega, n: int = 6) -> Gains:
-    """Triple closed-loop pole at ``-omega`` (rad/s): Kv = 3w, Kp = 3w^2, Ki = w^3.
+def gains_from_natural_frequency(omega, n: int) -> Gains:
+    """Triple closed-loop pole at ``-omega`` (rad/s): Kv = 3w, Kp = 3w^2, Ki = w^3, for ``n``
+    joints.
 
-    ``omega`` is a scalar or one value per joint.
+    ``omega`` is a scalar (every joint) or one value per joint.
     """
-    w = np.broadcast_to(np.asarray(omega, dtype=float), (n,)).copy()
+    w = np.asarray(omega, dtype=float)
+    if w.ndim > 1 or w.size not in (1, n):
+        raise ValueError(f"natural frequency must be one value or one per joint ({n}), got {omega}")
+    w = np.broadcast_to(w.reshape(-1), (n,)).copy()
     if np.any(~np.isfinite(w)) or np.any(w <= 0):
         raise ValueError(f"natural frequency must be finite and > 0 rad/s, got {omega}")
     return Gains(kp=3.0 * w**2, kv=3.0 * w, ki=w**3)
 
 
-def make_gains(omega, n: int = 6, kp=None, kv=None, ki=None) -> Gains:
-    """Gains from ``omega`` with optional per-joint overrides.
+def make_gains(omega, n: int, kp=None, kv=None, ki=None) -> Gains:
+    """Gains for ``n`` joints from ``omega`` with optional per-joint overrides.
 
     Each override is ``None``/empty (keep the gains from ``omega``), one value (all
     joints) or ``n`` values; a negative value keeps that joint's gain from ``omega``.
@@ -86,7 +90,8 @@ def make_gains(omega, n: int = 6, kp=None, kv=None, ki=None) -> Gains:
         if arr.shape == (1,):
             arr = np.full(n, arr[0])
         if arr.shape != (n,) or np.any(~np.isfinite(arr)):
-            raise ValueError(f"{name} override must be 1 or {n} finite values, got {list(over)}")
+            raise ValueError(f"{name} override must be one value (all joints) or one per joint ({n}), "
+                             f"finite, got {list(over)}")
         out.append(np.where(arr < 0.0, default, arr))
     return Gains(*out)
 
@@ -114,9 +119,13 @@ class Friction(NamedTuple):
     velocity_epsilon: float = 0.01
 
     @classmethod
-    def from_table(cls, table, velocity_epsilon: float = 0.01) -> "Friction":
-        return cls(np.asarray(table.viscous, float), np.asarray(table.coulomb_pos, float),
-                   np.asarray(table.coulomb_neg, float), float(velocity_epsilon))
+    def from_robot(cls, robot, velocity_epsilon: float = 0.01) -> "Friction":
+        """The robot's joint-side friction (``viscous``, ``coulomb_pos``, ``coulomb_neg``)."""
+        return cls(np.asarray(robot.viscous, float), np.asarray(robot.coulomb_pos, float),
+                   np.asarray(robot.coulomb_neg, float), float(velocity_epsilon))
+
+    #: the same from anything with those attributes (a PumaTable has them)
+    from_table = from_robot
 
 
 class Controller:
@@ -195,7 +204,7 @@ class Controller:
         if q.shape != (self.n,) or qd.shape != (self.n,):
             raise ValueError(f"q and qd must have shape ({self.n},), got {q.shape}, {qd.shape}")
         # A sum is non-finite iff a term is (or it overflows, which no joint state does);
-        # builtin sum over tolist() is much cheaper than ndarray.sum on 6 values.
+        # builtin sum over tolist() is much cheaper than ndarray.sum on a few values.
         if not math.isfinite(sum(q.tolist()) + sum(qd.tolist()) + float(t)):
             raise NonFiniteStateError(
                 f"non-finite joint state (t={t}, q={q.tolist()}, qd={qd.tolist()}); holding the "
@@ -236,7 +245,7 @@ class Controller:
             raise NonFiniteStateError("the law produced a non-finite torque; holding the last good command")
         if all(map(operator.le, map(abs, raw), self._tau_max_list)):
             # the usual tick saturates nothing: the clip would be the identity (builtins over the
-            # list cost less than numpy's three calls on 6 values)
+            # list cost less than numpy's three calls on a few values)
             tau, saturated = tau_raw, np.zeros(self.n, dtype=bool)
         else:
             tau = np.minimum(np.maximum(tau_raw, self._neg_tau_max), self.tau_max)
@@ -260,7 +269,7 @@ class TrackingStats:
     ``add`` takes one tick (arrays (n,)) or a batch (arrays (m, n)).
     """
 
-    def __init__(self, n: int = 6):
+    def __init__(self, n: int):
         self.n = n
         self.reset()
 

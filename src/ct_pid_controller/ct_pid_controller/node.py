@@ -1,6 +1,9 @@
 """ct_pid_controller node: the ROS shell around :class:`.supervisor.Supervisor`.
 
 It converts messages and calls the ROS-free core; what the arm does is decided there.
+The arm is the parameter ``robot`` (a name in config/robots or a robot file's path,
+:func:`puma_description.robot.load_robot`): its joints (names and order of every
+command and report), its model, limits and friction come from there.
 
 * ``/joint_states`` -> one ``/effort_command`` per state (lockstep; header.stamp = the
   state's stamp, header.frame_id = this controller's commander id
@@ -62,7 +65,7 @@ from minjerk_common.stamps import durations_to_seconds, set_ns, to_ns, to_second
 from minjerk_interfaces.action import ExecuteTrajectory
 from minjerk_interfaces.msg import MotionSummary, TrackingError
 from minjerk_interfaces.srv import DesiredState
-from puma_description import load_table, urdf_path
+from puma_description.robot import DEFAULT_ROBOT, RobotFileError, load_robot
 
 from . import feasibility as codes
 from .feasibility import GoalRefused, Limits, check_trajectory, model_dynamics
@@ -75,30 +78,30 @@ CHECKS = ("position", "velocity", "acceleration", "jerk", "effort")
 INF = math.inf
 
 SCHEMA = (
-    Param("joint_names", None, "Joint order of commands and reports; not set = the PUMA table's order.",
-          type="string_array", read_only=True,
-          check=lambda v: None if len(set(v)) == len(v) else f"joint_names repeat: {list(v)}"),
-    Param("urdf_path", None, "URDF of the controller's model; not set = puma_description's puma560.urdf.",
-          type="string", read_only=True),
+    Param("robot", DEFAULT_ROBOT, "The arm: a robot name of config/robots (puma560, ur5, panda, ...) or a robot "
+          "file's path. Its joints (in chain order: the order of commands and reports), URDF, limits, armature "
+          "and friction are the controller's.", read_only=True,
+          check=lambda v: None if v.strip() else "robot must name a robot or a robot file, got an empty string"),
     Param("rate", 1000.0, "Nominal lockstep control rate; integrator steps are capped at 2/rate.", unit="Hz",
           range=(0.0, 100000.0), exclusive_min=True, read_only=True),
     Param("natural_frequency", 40.0, "w: all three closed-loop poles of s^3 + Kv s^2 + Kp s + Ki at -w "
           "(Kv = 3w, Kp = 3w^2, Ki = w^3).", unit="rad/s", range=(0.0, 1000.0), exclusive_min=True),
-    Param("kp", None, "Kp override: one value or one per joint; not set = 3 w^2.", type="double_array",
-          unit="1/s^2", range=(0.0, INF), length=(1, 6)),
-    Param("kv", None, "Kv override: one value or one per joint; not set = 3 w.", type="double_array",
-          unit="1/s", range=(0.0, INF), length=(1, 6)),
-    Param("ki", None, "Ki override: one value or one per joint; not set = w^3, 0 = no I term.",
-          type="double_array", unit="1/s^3", range=(0.0, INF), length=(1, 6)),
+    Param("kp", None, "Kp override: one value (all joints) or one per joint of the robot; not set = 3 w^2.",
+          type="double_array", unit="1/s^2", range=(0.0, INF)),
+    Param("kv", None, "Kv override: one value (all joints) or one per joint of the robot; not set = 3 w.",
+          type="double_array", unit="1/s", range=(0.0, INF)),
+    Param("ki", None, "Ki override: one value (all joints) or one per joint of the robot; not set = w^3, "
+          "0 = no I term.", type="double_array", unit="1/s^3", range=(0.0, INF)),
     Param("integral_limit", 0.005, "Clamp of |integral of e| per joint (plus conditional integration).",
           unit="rad s", range=(0.0, 10.0)),
-    Param("payload_mass", 0.0, "Payload estimate at the flange, a point mass in the controller's model.",
-          unit="kg", range=(0.0, 1000.0), read_only=True),
-    Param("payload_com", [0.0, 0.0, 0.0], "Payload centre of mass in the flange frame (DH frame 6).", unit="m",
-          length=(3,), read_only=True),
+    Param("payload_mass", 0.0, "Payload estimate at the robot's tip_link, a point mass in the controller's "
+          "model.", unit="kg", range=(0.0, 1000.0), read_only=True),
+    Param("payload_com", [0.0, 0.0, 0.0], "Payload centre of mass in the robot's tip_link frame (the PUMA's "
+          "tool0 = flange, DH frame 6).", unit="m", length=(3,), read_only=True),
     Param("mass_scale", 1.0, "Scale of link masses and inertias in the controller's model.",
           range=(0.0, 100.0), exclusive_min=True, read_only=True),
-    Param("armature_compensation", True, "Model the reflected rotor inertia Jm G^2.", read_only=True),
+    Param("armature_compensation", True, "Model the robot's reflected rotor inertia (armature, Jm G^2).",
+          read_only=True),
     Param("friction_compensation", True, "Feedforward of joint-side viscous + Coulomb friction at the "
           "desired velocity.", read_only=True),
     Param("friction_velocity_epsilon", 0.01, "Coulomb sign smoothing tanh(qd_d / epsilon).", unit="rad/s",
@@ -116,10 +119,10 @@ SCHEMA = (
     Param("goal_time_tolerance", 0.5, "Default time after the end for the goal tolerance to be met.", unit="s",
           range=(0.0, 3600.0)),
     Param("limit_checks", ["position", "velocity", "acceleration", "jerk", "effort"],
-          "Limits every goal's interpolated curve is checked against (jerk: once the table has j_max; "
-          "effort: the controller's model).", choices=CHECKS),
+          "Limits of the robot every goal's interpolated curve is checked against (effort: the feedforward "
+          "torque of the controller's model).", choices=CHECKS),
     Param("limit_slack", 0.01, "Fraction by which a goal's interpolated velocity, acceleration, jerk and "
-          "feedforward torque may pass the table's limits (a t_min plan touches them).", range=(0.0, 1.0)),
+          "feedforward torque may pass the robot's limits (a t_min plan touches them).", range=(0.0, 1.0)),
     Param("state_timeout", 1.0, "Wall time without /joint_states before the goal aborts and commanding stops.",
           unit="s", range=(0.0, 3600.0), exclusive_min=True, read_only=True),
     Param("state_jump_threshold", 0.05, "A position change between consecutive states above this is a reset "
@@ -165,24 +168,28 @@ class CtPidControllerNode(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
         self.params = p = ParameterSet(self, SCHEMA, apply=self._apply)
-        self.table = table = load_table()
-        self.n = table.n
-        self.joint_names = list(p.joint_names) if p.joint_names else list(table.joint_names)
-        if sorted(self.joint_names) != sorted(table.joint_names):
-            raise ParameterError(f"parameter joint_names {self.joint_names} must be a permutation of the "
-                                 f"table's {list(table.joint_names)}")
-        self._out = np.array([table.joint_names.index(x) for x in self.joint_names])
-        urdf = p.urdf_path or str(urdf_path())
+        try:
+            self.robot = robot = load_robot(p.robot)
+        except RobotFileError as e:
+            raise ParameterError(f"parameter robot: {e}") from None
+        self.n = robot.n
+        self.joint_names = list(robot.joint_names)
         kw = dict(payload_mass=p.payload_mass, payload_com=list(p.payload_com), mass_scale=p.mass_scale,
                   armature=p.armature_compensation)
-        model, data = build_model(urdf, table, **kw)
-        self.friction = (Friction.from_table(table, p.friction_velocity_epsilon)
+        try:
+            model, data = build_model(robot, **kw)
+        except (ValueError, RuntimeError) as e:  # Pinocchio reports a URDF it cannot read as RuntimeError
+            raise ParameterError(f"the controller's model of robot {robot.name} ({robot.source}): {e}") from None
+        try:
+            gains = make_gains(p.natural_frequency, self.n, p.kp, p.kv, p.ki)
+        except ValueError as e:
+            raise ParameterError(f"gains for robot {robot.name} ({self.n} joints): {e}") from None
+        self.friction = (Friction.from_robot(robot, p.friction_velocity_epsilon)
                          if p.friction_compensation else None)
-        self.controller = Controller(model, data, make_gains(p.natural_frequency, self.n, p.kp, p.kv, p.ki),
-                                     table.tau_max, integral_limit=p.integral_limit, friction=self.friction,
-                                     max_dt=2.0 / p.rate)
+        self.controller = Controller(model, data, gains, robot.tau_max, integral_limit=p.integral_limit,
+                                     friction=self.friction, max_dt=2.0 / p.rate)
         # The checks run in a worker thread with their own model data (Pinocchio Data is per thread).
-        check_model, check_data = build_model(urdf, table, **kw)
+        check_model, check_data = build_model(robot, **kw)
         self._dynamics = model_dynamics(check_model, check_data, self.friction)
         self.supervisor = Supervisor(self.controller, self._config(p.values), log=self._log)
         self.commander_id = f"{self.get_fully_qualified_name()}#{secrets.token_hex(4)}"
@@ -220,7 +227,7 @@ class CtPidControllerNode(Node):
         self.create_timer(p.diagnostics_period, self.publish_diagnostics, clock=steady)
         g = self.controller.gains
         self.get_logger().info(
-            f"ready as commander {self.commander_id}: w = {p.natural_frequency} rad/s, kp = "
+            f"ready as commander {self.commander_id}: robot {robot.describe()}; w = {p.natural_frequency} rad/s, kp = "
             f"{np.round(g.kp, 3).tolist()}, kv = {np.round(g.kv, 3).tolist()}, ki = {np.round(g.ki, 3).tolist()}, "
             f"policy {p.new_trajectory_policy}, payload {p.payload_mass} kg, mass_scale {p.mass_scale}, armature "
             f"{p.armature_compensation}, friction {p.friction_compensation}; waiting for {p.joint_states_topic}")
@@ -232,7 +239,7 @@ class CtPidControllerNode(Node):
                          np.full(n, v["path_velocity_tolerance"] if v["path_velocity_tolerance"] else INF),
                          np.full(n, v["goal_position_tolerance"]), np.full(n, v["goal_velocity_tolerance"]),
                          v["goal_time_tolerance"])
-        return SupervisorConfig(tol, self.table.v_max, self.table.a_max, getattr(self.table, "j_max", None),
+        return SupervisorConfig(tol, self.robot.v_max, self.robot.a_max, self.robot.j_max,
                                 policy=v["new_trajectory_policy"], start_tolerance=v["start_tolerance"],
                                 jump_threshold=v["state_jump_threshold"], feedback_period=1.0 / v["feedback_rate"])
 
@@ -250,11 +257,11 @@ class CtPidControllerNode(Node):
 
     def _limits(self) -> tuple[Limits | None, object]:
         checks = set(self.params.limit_checks)
-        t = self.table
+        r = self.robot
         big = np.full(self.n, INF)
-        lim = Limits(t.q_min if "position" in checks else -big, t.q_max if "position" in checks else big,
-                     t.v_max if "velocity" in checks else big, t.a_max if "acceleration" in checks else big,
-                     t.tau_max, getattr(t, "j_max", None) if "jerk" in checks else None)
+        lim = Limits(r.q_min if "position" in checks else -big, r.q_max if "position" in checks else big,
+                     r.v_max if "velocity" in checks else big, r.a_max if "acceleration" in checks else big,
+                     r.tau_max, r.j_max if "jerk" in checks else None)
         return lim, (self._dynamics if "effort" in checks else None)
 
     # ----------------------------------------------------------------- goals
@@ -281,7 +288,7 @@ class CtPidControllerNode(Node):
         limits, dynamics = self._limits()
         slack = self.params.limit_slack
         defaults = self.supervisor.config.tolerances
-        names = list(self.table.joint_names)
+        names = self.joint_names
         start = self._fit_start(to_ns(traj.header.stamp))  # here, not in the worker: the supervisor is not shared
 
         def check():
@@ -363,24 +370,22 @@ class CtPidControllerNode(Node):
             self._finished(ev, entry)
 
     def _feedback(self, ev: Feedback):
-        o = self._out
         fb = ExecuteTrajectory.Feedback()
         set_ns(fb.header.stamp, ev.t_ns)
         fb.joint_names = self.joint_names
         fb.trajectory_time = float(ev.trajectory_time)
         d = ev.desired
         e, ed = ev.error
-        fb.desired = JointTrajectoryPoint(positions=_f64(d.q[o]), velocities=_f64(d.qd[o]),
-                                          accelerations=_f64(d.qdd[o]))
-        fb.actual = JointTrajectoryPoint(positions=_f64(ev.q[o]), velocities=_f64(ev.qd[o]))
-        fb.error = JointTrajectoryPoint(positions=_f64(e[o]), velocities=_f64(ed[o]))
+        fb.desired = JointTrajectoryPoint(positions=_f64(d.q), velocities=_f64(d.qd),
+                                          accelerations=_f64(d.qdd))
+        fb.actual = JointTrajectoryPoint(positions=_f64(ev.q), velocities=_f64(ev.qd))
+        fb.error = JointTrajectoryPoint(positions=_f64(e), velocities=_f64(ed))
         return fb
 
     def _finished(self, f: Finished, entry) -> None:
         self._goals.pop(f.goal_id, None)
         if f.outcome == "rejected" or f.code == codes.ABORTED_LOST_ARM and f.samples == 0:
             self.last_refusal = f.reason
-        o = self._out
         n = self.n
         m = MotionSummary()
         set_ns(m.header.stamp, f.t_ns)
@@ -395,10 +400,10 @@ class CtPidControllerNode(Node):
         m.samples = int(f.samples)
         stats = [np.zeros(n) if len(x) == 0 else np.asarray(x) for x in
                  (f.max_abs_error, f.rms_error, f.peak_effort, f.saturation_count)]
-        m.max_abs_error = _f64(stats[0][o])
-        m.rms_error = _f64(stats[1][o])
-        m.peak_effort = _f64(stats[2][o])
-        m.saturation_count = [int(x) for x in stats[3][o]]
+        m.max_abs_error = _f64(stats[0])
+        m.rms_error = _f64(stats[1])
+        m.peak_effort = _f64(stats[2])
+        m.saturation_count = [int(x) for x in stats[3]]
         self.sum_pub.publish(m)
         if entry is not None and entry[1] is not None and not entry[1].done():
             entry[1].set_result(ExecuteTrajectory.Result(error_code=int(f.code), error_string=f.reason, summary=m))
@@ -407,7 +412,7 @@ class CtPidControllerNode(Node):
     def _read_state(self, msg: JointState):
         names = msg.name
         if self._state_names != names:
-            self._state_idx = order(names, self.table.joint_names)
+            self._state_idx = order(names, self.joint_names)
             self._state_names = list(names)
         k = len(names)
         return (pick(msg.position, self._state_idx, k, "/joint_states position"),
@@ -439,24 +444,23 @@ class CtPidControllerNode(Node):
         cmd.header.stamp = stamp
         cmd.header.frame_id = self.commander_id
         cmd.name = self.joint_names
-        cmd.effort = _f64(np.asarray(tau)[self._out])
+        cmd.effort = _f64(tau)
         self.cmd_pub.publish(cmd)
 
     def _tracking(self, stamp, tk) -> None:
-        o = self._out
         d = tk.desired
         m = TrackingError()
         m.header.stamp = stamp
         m.joint_names = self.joint_names
         m.trajectory_time = float(tk.trajectory_time)
-        m.desired_position = _f64(d.q[o])
-        m.actual_position = _f64(tk.q[o])
-        m.desired_velocity = _f64(d.qd[o])
-        m.actual_velocity = _f64(tk.qd[o])
-        m.position_error = _f64(tk.e[o])
-        m.velocity_error = _f64(tk.ed[o])
-        m.commanded_effort = _f64(np.asarray(tk.command)[o])
-        m.saturated = np.asarray(tk.saturated)[o].tolist()
+        m.desired_position = _f64(d.q)
+        m.actual_position = _f64(tk.q)
+        m.desired_velocity = _f64(d.qd)
+        m.actual_velocity = _f64(tk.qd)
+        m.position_error = _f64(tk.e)
+        m.velocity_error = _f64(tk.ed)
+        m.commanded_effort = _f64(tk.command)
+        m.saturated = np.asarray(tk.saturated).tolist()
         self.err_pub.publish(m)
 
     def on_desired_state(self, req, res):
@@ -467,11 +471,10 @@ class CtPidControllerNode(Node):
         except ValueError as e:
             res.success, res.message = False, str(e)
             return res
-        o = self._out
         res.success = True
         set_ns(res.stamp, a.t_ns)
         res.joint_names = self.joint_names
-        res.position, res.velocity, res.acceleration = (_f64(x[o]) for x in a.desired)
+        res.position, res.velocity, res.acceleration = (_f64(x) for x in a.desired)
         res.moving = bool(a.moving)
         entry = self._goals.get(a.goal_id)
         res.goal_id = a.goal_id if entry is not None and entry[0] is not None else ""
@@ -497,7 +500,7 @@ class CtPidControllerNode(Node):
         s = self.supervisor
         st = DiagnosticStatus()
         st.name = f"{self.get_name()}: control loop"
-        st.hardware_id = "puma560"
+        st.hardware_id = self.robot.name
         mode = s.mode
         st.level, st.message = {
             "waiting for states": (WARN, "waiting for /joint_states"),

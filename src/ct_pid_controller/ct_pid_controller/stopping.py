@@ -86,7 +86,7 @@ def plan_stop(q0, v0, a0, v_max, a_max, j_max) -> Stop:
     q0, v0, a0 = (np.asarray(x, dtype=float).reshape(-1).copy() for x in (q0, v0, a0))
     v_max, a_max = np.asarray(v_max, dtype=float), np.asarray(a_max, dtype=float)
     if j_max is None:
-        raise ValueError("the stop needs jerk limits (the PUMA table's limits.jerk)")
+        raise ValueError("the stop needs jerk limits (the robot's j_max)")
     j_max = np.asarray(j_max, dtype=float)
     if not (np.any(v0 != 0.0) or np.any(a0 != 0.0)):
         return Stop(q0, v0, a0, 0.0, True)

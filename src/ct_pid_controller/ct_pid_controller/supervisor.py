@@ -360,9 +360,10 @@ class Supervisor:
                 gap = np.abs(have - want)
                 if np.any(gap > 1e-9 * (1.0 + np.abs(want))):
                     j = int(np.argmax(gap))
+                    name = goal.trajectory.joint_names[j] if goal.trajectory.joint_names else f"joint {j + 1}"
                     return self._refuse(goal, codes.INVALID_GOAL,
                                         f"the arm's desired {what} at the goal's start changed while the goal was "
-                                        f"checked (joint {j + 1}: the fit began from {have[j]:.6g}, now "
+                                        f"checked ({name}: the fit began from {have[j]:.6g}, now "
                                         f"{want[j]:.6g} {unit}; a newer goal or a cancel?); send it again")
         if goal.tolerances is None:
             goal.tolerances = self.config.tolerances
@@ -552,8 +553,9 @@ class Supervisor:
             if ok:
                 return self._finish_goal(g, codes.SUCCESSFUL, "")
             j = int(np.argmax(np.maximum(np.abs(e) / tol.goal_position, np.abs(ed) / tol.goal_velocity)))
+            name = g.trajectory.joint_names[j] if g.trajectory.joint_names else f"joint {j + 1}"
             return self._finish_goal(g, codes.GOAL_TOLERANCE_VIOLATED,
-                                     f"joint {j + 1}: error {e[j]:.4g} rad, {ed[j]:.4g} rad/s is still outside the "
+                                     f"{name}: error {e[j]:.4g} rad, {ed[j]:.4g} rad/s is still outside the "
                                      f"goal tolerance ({tol.goal_position[j]:g} rad, {tol.goal_velocity[j]:g} rad/s) "
                                      f"{tol.goal_time:g} s after the end; holding the last point")
         return []

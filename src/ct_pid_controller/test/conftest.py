@@ -1,28 +1,10 @@
-"""Fixtures: the PUMA table and the suite's URDF (real files, real Pinocchio)."""
-import pathlib
-
+"""Fixtures: the suite's robots (real robot files, real URDFs, real Pinocchio)."""
 import pytest
 
-from puma_description import load_table
-
-ROOT = pathlib.Path(__file__).resolve().parents[3]
-URDF = ROOT / "src" / "puma_description" / "urdf" / "puma560.urdf"
+from puma_description.robot import load_robot
 
 
 @pytest.fixture(scope="session")
-def table():
-    return load_table()
-
-
-@pytest.fixture(scope="session")
-def urdf_path(table, tmp_path_factory):
-    """The suite's URDF; while it is not generated yet, one made by its generator."""
-    if URDF.exists():
-        return URDF
-    try:
-        from puma_description.generate_urdf import urdf_from_table
-    except ImportError:
-        pytest.skip(f"{URDF} is missing and puma_description.generate_urdf is not available")
-    path = tmp_path_factory.mktemp("urdf") / "puma560.urdf"
-    path.write_text(urdf_from_table(table))
-    return path
+def robot():
+    """The default robot, the PUMA 560 (config/robots/puma560.yaml)."""
+    return load_robot("puma560")

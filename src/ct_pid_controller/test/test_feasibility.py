@@ -10,11 +10,11 @@ from ct_pid_controller.model import build_model
 from ct_pid_controller.stopping import plan_stop
 from minjerk_planner import boundary
 from minjerk_planner.planning import MotionRequest, plan
-from puma_description import load_table
+from puma_description.robot import load_robot
 
-TABLE = load_table()
-NAMES = list(TABLE.joint_names)
-LIM = Limits.from_table(TABLE)
+ROBOT = load_robot("puma560")
+NAMES = list(ROBOT.joint_names)
+LIM = Limits.from_robot(ROBOT)
 LIM_VA = LIM._replace(j_max=None)  # for the tests of v/a/position checks (a jerk violation would come first)
 Q0 = np.array([0.1, 0.6, -0.9, 0.2, 0.5, -0.3])
 
@@ -33,7 +33,7 @@ def two_points(dq=0.1, T=1.0, v=None):
 
 
 def test_planned_motion_passes_and_is_reordered_by_name():
-    p = plan(MotionRequest(start_joints=Q0, goal_joints=Q0 + 0.4, kind="minmax_jerk", sample_period=0.001), TABLE)
+    p = plan(MotionRequest(start_joints=Q0, goal_joints=Q0 + 0.4, kind="minmax_jerk", sample_period=0.001), ROBOT)
     perm = [3, 1, 0, 5, 2, 4]
     traj = check_trajectory([NAMES[i] for i in perm], NAMES, p.time, p.q[:, perm], p.qd[:, perm], p.qdd[:, perm], LIM)
     np.testing.assert_allclose(traj.positions, p.q)
@@ -72,7 +72,7 @@ def test_position_limit_between_knots_and_acceleration_limit():
     assert e.code == codes.INVALID_GOAL and "acceleration of joint_1" in e.reason
     # both knots inside the range, the curve between them outside it
     t, p, v, a = two_points(dq=0.0, T=0.5)
-    p[:, 1] = TABLE.q_max[1] - 0.001
+    p[:, 1] = ROBOT.q_max[1] - 0.001
     v[0, 1] = 0.5
     e = refused(NAMES, NAMES, t, p, v, a, LIM)
     assert "position of joint_2" in e.reason and "limit 3.92699 rad" in e.reason, e.reason
@@ -102,12 +102,12 @@ def test_point_cap():
 
 
 def test_torque_limit_with_the_controllers_model():
-    model, data = build_model(None, TABLE)
-    dyn = model_dynamics(model, data, Friction.from_table(TABLE))
+    model, data = build_model(ROBOT)
+    dyn = model_dynamics(model, data, Friction.from_robot(ROBOT))
     # joint 2 at full acceleration within v/a limits: the model needs more than 186 N m?
-    p = plan(MotionRequest(start_joints=Q0, goal_joints=Q0 + 0.3, kind="min_energy", sample_period=0.001), TABLE)
+    p = plan(MotionRequest(start_joints=Q0, goal_joints=Q0 + 0.3, kind="min_energy", sample_period=0.001), ROBOT)
     check_trajectory(NAMES, NAMES, p.time, p.q, p.qd, p.qdd, LIM, dyn)  # a planned move is fine
-    low = LIM._replace(tau_max=TABLE.tau_max * 0.05)
+    low = LIM._replace(tau_max=ROBOT.tau_max * 0.05)
     e = refused(NAMES, NAMES, p.time, p.q, p.qd, p.qdd, low, dyn)
     assert "torque of" in e.reason and "controller's model" in e.reason
 
@@ -119,8 +119,8 @@ def test_model_dynamics_is_rnea_per_point_plus_friction(m):
 
     from puma_description import friction_torque
 
-    model, data = build_model(None, TABLE)
-    fr = Friction.from_table(TABLE)
+    model, data = build_model(ROBOT)
+    fr = Friction.from_robot(ROBOT)
     rng = np.random.default_rng(m)
     Q, QD, QDD = rng.uniform(-2, 2, (m, 6)), rng.normal(size=(m, 6)), rng.normal(scale=5, size=(m, 6))
     want = np.array([pin.rnea(model, data, Q[i], QD[i], QDD[i]) for i in range(m)])
@@ -143,15 +143,15 @@ def test_result_codes_match_the_action():
 @pytest.mark.parametrize("seed", range(30))
 def test_stop_is_boundary_stop_within_v_a_j_with_continuous_acceleration(seed):
     rng = np.random.default_rng(seed)
-    v0 = rng.uniform(-1, 1, 6) * TABLE.v_max * rng.uniform(0.05, 0.95)
-    a0 = rng.uniform(-1, 1, 6) * TABLE.a_max * rng.uniform(0.0, 0.9)
-    stop = plan_stop(Q0, v0, a0, TABLE.v_max, TABLE.a_max, TABLE.j_max)
-    ref = boundary.stop(boundary.State(Q0, v0, a0), boundary.Limits(TABLE.v_max, TABLE.a_max, TABLE.j_max))
+    v0 = rng.uniform(-1, 1, 6) * ROBOT.v_max * rng.uniform(0.05, 0.95)
+    a0 = rng.uniform(-1, 1, 6) * ROBOT.a_max * rng.uniform(0.0, 0.9)
+    stop = plan_stop(Q0, v0, a0, ROBOT.v_max, ROBOT.a_max, ROBOT.j_max)
+    ref = boundary.stop(boundary.State(Q0, v0, a0), boundary.Limits(ROBOT.v_max, ROBOT.a_max, ROBOT.j_max))
     assert stop.within_limits and stop.T == ref.duration
     t = np.union1d(np.linspace(0.0, stop.T, 20001), stop.trajectory.knots)
     d = stop.sample(t)
     jerk = stop.trajectory.derivatives(t, 3)[3]
-    for x, lim in ((d.qd, TABLE.v_max), (d.qdd, TABLE.a_max), (jerk, TABLE.j_max)):
+    for x, lim in ((d.qd, ROBOT.v_max), (d.qdd, ROBOT.a_max), (jerk, ROBOT.j_max)):
         assert np.all(np.abs(x) <= lim * (1 + 1e-9))
     # the per-tick (scalar) evaluation is the planner's exact one
     for x in np.r_[t[::997], stop.trajectory.knots]:
@@ -164,18 +164,18 @@ def test_stop_is_boundary_stop_within_v_a_j_with_continuous_acceleration(seed):
 
 
 def test_stop_beyond_the_limits_still_brakes_with_widened_limits_only_where_forced():
-    v0 = TABLE.v_max * np.r_[1.01, 0.5, 0, 0, 0, 0]  # accepted within limit_slack
-    a0 = TABLE.a_max * np.r_[0.0, 1.005, 0, 0, 0, 0]
-    stop = plan_stop(Q0, v0, a0, TABLE.v_max, TABLE.a_max, TABLE.j_max)
+    v0 = ROBOT.v_max * np.r_[1.01, 0.5, 0, 0, 0, 0]  # accepted within limit_slack
+    a0 = ROBOT.a_max * np.r_[0.0, 1.005, 0, 0, 0, 0]
+    stop = plan_stop(Q0, v0, a0, ROBOT.v_max, ROBOT.a_max, ROBOT.j_max)
     assert not stop.within_limits and stop.T > 0
     d = stop.sample(np.linspace(0, stop.T, 5001))
-    assert np.abs(d.qd[:, 0]).max() <= 1.01 * TABLE.v_max[0] * (1 + 1e-9)
-    assert np.abs(d.qdd[:, 0]).max() <= TABLE.a_max[0] * (1 + 1e-9)  # joint 1 brakes within a_max
+    assert np.abs(d.qd[:, 0]).max() <= 1.01 * ROBOT.v_max[0] * (1 + 1e-9)
+    assert np.abs(d.qdd[:, 0]).max() <= ROBOT.a_max[0] * (1 + 1e-9)  # joint 1 brakes within a_max
     np.testing.assert_allclose(stop.sample(stop.T).qd, 0.0)
 
 
 def test_stop_from_rest_is_immediate():
-    stop = plan_stop(Q0, np.zeros(6), np.zeros(6), TABLE.v_max, TABLE.a_max, TABLE.j_max)
+    stop = plan_stop(Q0, np.zeros(6), np.zeros(6), ROBOT.v_max, ROBOT.a_max, ROBOT.j_max)
     assert stop.T == 0.0 and np.array_equal(stop.sample(0.1).q, Q0)
 
 
@@ -185,7 +185,7 @@ def test_knots_microseconds_apart_with_nanosecond_times_overshoot_between_them()
     swings far past the limit (the check sees it and refuses)."""
     h = 7e-6
     t = np.array([0.0, 0.05, 0.05 + h])
-    a_max = TABLE.a_max[0]
+    a_max = ROBOT.a_max[0]
     v = np.array([0.0, a_max * 0.05, a_max * (0.05 + h)])  # constant acceleration a_max on joint 1
     pos = np.tile(Q0, (3, 1))
     pos[:, 0] += 0.5 * a_max * t**2

@@ -10,11 +10,11 @@ import scipy.optimize
 from ct_pid_controller import feasibility as codes
 from ct_pid_controller.feasibility import GoalRefused, Limits, check_trajectory
 from ct_pid_controller.sampling import DesiredState, Trajectory, quintic_hermite_coefficients
-from puma_description import load_table
+from puma_description.robot import load_robot
 
-TABLE = load_table()
-NAMES = list(TABLE.joint_names)
-LIM = Limits.from_table(TABLE)
+ROBOT = load_robot("puma560")
+NAMES = list(ROBOT.joint_names)
+LIM = Limits.from_robot(ROBOT)
 Q0 = np.array([0.1, 0.6, -0.9, 0.2, 0.5, -0.3])
 
 
@@ -128,7 +128,7 @@ def test_a_too_fast_position_only_path_is_refused_with_the_first_violation():
     # the violation is real: the fitted curve has that value there, beyond the limit
     tr = check_trajectory(NAMES, NAMES, t * 0.1, P, None, None, None)
     order = {"velocity": 1, "acceleration": 2, "jerk": 3}[what]
-    lim = {"velocity": TABLE.v_max, "acceleration": TABLE.a_max, "jerk": TABLE.j_max}[what]
+    lim = {"velocity": ROBOT.v_max, "acceleration": ROBOT.a_max, "jerk": ROBOT.j_max}[what]
     j = NAMES.index(joint)
     k = min(int(np.searchsorted(tr.times, t_bad, side="right")) - 1, len(tr.times) - 2)
     x = tr.derivatives_at(np.array([k]), np.array([t_bad - tr.times[k]]))[order][0, j]

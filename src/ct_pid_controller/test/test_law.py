@@ -17,8 +17,8 @@ S = np.array([1.0, -0.6, 0.8, 1.2, -0.9, 1.5])
 PAYLOAD = dict(payload_mass=2.0, payload_com=(0.0, 0.03, 0.06))
 
 
-def move(kind, table):
-    T = float(timing.t_min(kind, S, table.v_max, table.a_max))
+def move(kind, robot):
+    T = float(timing.t_min(kind, S, robot.v_max, robot.a_max))
     t = np.arange(int(np.floor(T / DT)) + 1) * DT
     r = profiles.evaluate(kind, S, T, t)
     return Trajectory(t, Q0 + r.q, r.qd, r.qdd)
@@ -47,13 +47,13 @@ def simulate(controller, plant, traj, q0, duration, plant_friction=None):
 
 
 @pytest.fixture(scope="module")
-def plant(urdf_path, table):
-    return build_model(urdf_path, table, armature=True)
+def plant(robot):
+    return build_model(robot, armature=True)
 
 
-def controller(urdf_path, table, gains=None, friction=None, **model_kw):
-    model, data = build_model(urdf_path, table, **model_kw)
-    return Controller(model, data, gains or gains_from_natural_frequency(OMEGA), table.tau_max,
+def controller(robot, gains=None, friction=None, **model_kw):
+    model, data = build_model(robot, **model_kw)
+    return Controller(model, data, gains or gains_from_natural_frequency(OMEGA, robot.n), robot.tau_max,
                       integral_limit=0.005, friction=friction)
 
 
@@ -61,7 +61,7 @@ def controller(urdf_path, table, gains=None, friction=None, **model_kw):
 
 @pytest.mark.parametrize("omega", [5.0, 40.0, 120.0])
 def test_gains_from_omega_place_a_triple_pole(omega):
-    g = gains_from_natural_frequency(omega)
+    g = gains_from_natural_frequency(omega, 6)
     np.testing.assert_allclose(g.kv, 3 * omega)
     np.testing.assert_allclose(g.kp, 3 * omega**2)
     np.testing.assert_allclose(g.ki, omega**3)
@@ -80,29 +80,31 @@ def test_gain_overrides():
     with pytest.raises(ValueError, match="kv override"):
         make_gains(10.0, 6, kv=[1.0, 2.0])
     with pytest.raises(ValueError, match="natural frequency"):
-        gains_from_natural_frequency(0.0)
+        gains_from_natural_frequency(0.0, 6)
+    with pytest.raises(ValueError, match="one per joint"):
+        gains_from_natural_frequency([10.0, 20.0], 6)
 
 
 # ---------------------------------------------------------------- tracking
 
 @pytest.mark.parametrize("kind", [MIN_ENERGY, MINMAX_JERK])
-def test_perfect_model_tracks_within_1e4_rad(kind, urdf_path, table, plant):
-    traj = move(kind, table)
-    c = controller(urdf_path, table)
+def test_perfect_model_tracks_within_1e4_rad(kind, robot, plant):
+    traj = move(kind, robot)
+    c = controller(robot)
     r = simulate(c, plant, traj, Q0, traj.duration + 0.2)
     assert np.abs(r["e"]).max() < 1e-4
     assert not r["sat"].any()
     np.testing.assert_allclose(r["q"][-1], traj.positions[-1], atol=1e-6)
 
 
-def test_payload_mismatch_converges_with_integral_action(urdf_path, table):
+def test_payload_mismatch_converges_with_integral_action(robot):
     # The plant carries a 2 kg payload the controller does not know about.
-    plant = build_model(urdf_path, table, armature=True, **PAYLOAD)
-    traj = move(MIN_ENERGY, table)
+    plant = build_model(robot, armature=True, **PAYLOAD)
+    traj = move(MIN_ENERGY, robot)
     hold = 0.5
-    pid = simulate(controller(urdf_path, table), plant, traj, Q0, traj.duration + hold)
-    g = gains_from_natural_frequency(OMEGA)
-    pd = simulate(controller(urdf_path, table, gains=g._replace(ki=np.zeros(6))), plant, traj, Q0,
+    pid = simulate(controller(robot), plant, traj, Q0, traj.duration + hold)
+    g = gains_from_natural_frequency(OMEGA, robot.n)
+    pd = simulate(controller(robot, gains=g._replace(ki=np.zeros(6))), plant, traj, Q0,
                   traj.duration + hold)
     during = pid["t"] <= traj.duration
     assert np.abs(pid["e"][during]).max() > 1e-4   # the mismatch shows during the motion
@@ -111,25 +113,25 @@ def test_payload_mismatch_converges_with_integral_action(urdf_path, table):
     assert np.abs(pid["e"][-1]).max() < 0.1 * np.abs(pd["e"][-1]).max()
 
 
-def test_friction_compensation_on_a_plant_with_friction(urdf_path, table):
-    fr = Friction.from_table(table, velocity_epsilon=0.01)
-    plant = build_model(urdf_path, table, armature=True)
-    plant_friction = (table.viscous, table.coulomb_pos, table.coulomb_neg)
-    traj = move(MIN_ENERGY, table)
-    with_fc = simulate(controller(urdf_path, table, friction=fr), plant, traj, Q0, traj.duration + 0.5,
+def test_friction_compensation_on_a_plant_with_friction(robot):
+    fr = Friction.from_robot(robot, velocity_epsilon=0.01)
+    plant = build_model(robot, armature=True)
+    plant_friction = (robot.viscous, robot.coulomb_pos, robot.coulomb_neg)
+    traj = move(MIN_ENERGY, robot)
+    with_fc = simulate(controller(robot, friction=fr), plant, traj, Q0, traj.duration + 0.5,
                        plant_friction)
-    without = simulate(controller(urdf_path, table), plant, traj, Q0, traj.duration + 0.5, plant_friction)
+    without = simulate(controller(robot), plant, traj, Q0, traj.duration + 0.5, plant_friction)
     assert np.abs(with_fc["e"]).max() < 0.2 * np.abs(without["e"]).max()
     assert np.abs(with_fc["e"][-1]).max() < 1e-4
 
 
 # ------------------------------------------------- saturation, anti-windup
 
-def step_response(urdf_path, table, plant, gains, anti_windup=True, step=0.3, n=3000):
+def step_response(robot, plant, gains, anti_windup=True, step=0.3, n=3000):
     """A 0.3 rad step on every joint: asks for far more than tau_max. The integral
     clamp is set out of the way (1 rad s) so that only conditional integration acts."""
-    model, data = build_model(urdf_path, table)
-    c = Controller(model, data, gains, table.tau_max, integral_limit=1.0, anti_windup=anti_windup)
+    model, data = build_model(robot)
+    c = Controller(model, data, gains, robot.tau_max, integral_limit=1.0, anti_windup=anti_windup)
     c.reset(Q0)
     c.hold(Q0 + step)
     q, v = Q0.copy(), np.zeros(6)
@@ -144,11 +146,11 @@ def step_response(urdf_path, table, plant, gains, anti_windup=True, step=0.3, n=
     return r
 
 
-def test_saturation_with_conditional_integration(urdf_path, table, plant):
-    g = gains_from_natural_frequency(OMEGA)
-    r = step_response(urdf_path, table, plant, g)
-    assert np.all(np.abs(r["tau"]) <= table.tau_max)
-    np.testing.assert_array_equal(r["sat"], np.abs(r["tau"]) == table.tau_max)
+def test_saturation_with_conditional_integration(robot, plant):
+    g = gains_from_natural_frequency(OMEGA, robot.n)
+    r = step_response(robot, plant, g)
+    assert np.all(np.abs(r["tau"]) <= robot.tau_max)
+    np.testing.assert_array_equal(r["sat"], np.abs(r["tau"]) == robot.tau_max)
     assert r["sat"][:10].all()  # saturated at first on every joint
     # While a joint is saturated with e pushing the same way, its integrator does not move.
     pushing = r["sat"][1:] & (np.sign(r["e"][1:]) == np.sign(r["tau"][1:]))
@@ -157,18 +159,18 @@ def test_saturation_with_conditional_integration(urdf_path, table, plant):
     np.testing.assert_array_equal(r["integral"][:10], 0.0)
     # No wind-up: the integrator stays small, the step overshoots about as much as
     # with PD alone (the overshoot is the saturation's), and the error converges.
-    pd = step_response(urdf_path, table, plant, g._replace(ki=np.zeros(6)))
+    pd = step_response(robot, plant, g._replace(ki=np.zeros(6)))
     assert np.abs(r["integral"]).max() < 0.01
     assert np.all(r["overshoot"] < pd["overshoot"] + 0.03)
     assert np.abs(r["e"][-1]).max() < 1e-4
     # The same step with naive integration winds up to the clamp and goes wild.
-    naive = step_response(urdf_path, table, plant, g, anti_windup=False, n=1500)
+    naive = step_response(robot, plant, g, anti_windup=False, n=1500)
     assert np.abs(naive["integral"]).max() > 0.5
     assert naive["overshoot"].max() > 1.0
 
 
-def test_integrator_unit_behaviour(urdf_path, table):
-    c = controller(urdf_path, table, gains=gains_from_natural_frequency(OMEGA))
+def test_integrator_unit_behaviour(robot):
+    c = controller(robot, gains=gains_from_natural_frequency(OMEGA, robot.n))
     q = Q0.copy()
     c.reset(q)
     # Not saturated: integrates e dt.
@@ -184,7 +186,7 @@ def test_integrator_unit_behaviour(urdf_path, table):
         assert sat.all()
     np.testing.assert_array_equal(c.integral, 0.0)
     # Clamped at integral_limit; long gaps are not integrated.
-    c = Controller(c.model, c.data, make_gains(OMEGA, 6, kp=[0.0], kv=[0.0], ki=[1e-6]), table.tau_max,
+    c = Controller(c.model, c.data, make_gains(OMEGA, 6, kp=[0.0], kv=[0.0], ki=[1e-6]), robot.tau_max,
                    integral_limit=0.005, max_dt=0.01)
     c.reset(q)
     c.hold(q + 1.0)
@@ -205,13 +207,13 @@ def test_integrator_unit_behaviour(urdf_path, table):
     assert c.integral_limit == 0.002
 
 
-def test_saturation_flags_at_the_limit_exactly(urdf_path, table):
+def test_saturation_flags_at_the_limit_exactly(robot):
     """saturated is |tau_raw| > tau_max: a raw torque exactly at the limit passes as it is."""
-    model, data = build_model(urdf_path, table)
+    model, data = build_model(robot)
     d = (Q0 + 2e-3, np.full(6, 0.1), np.full(6, 0.5))
 
     def one_step(tau_max):
-        c = Controller(model, data, gains_from_natural_frequency(OMEGA), tau_max, integral_limit=0.005)
+        c = Controller(model, data, gains_from_natural_frequency(OMEGA, robot.n), tau_max, integral_limit=0.005)
         c.reset(Q0)
         return c.step(0.0, Q0, np.zeros(6), d)
 
@@ -225,8 +227,8 @@ def test_saturation_flags_at_the_limit_exactly(urdf_path, table):
 
 # ------------------------------------------------------------ bad input
 
-def test_non_finite_state_raises_and_changes_nothing(urdf_path, table):
-    c = controller(urdf_path, table)
+def test_non_finite_state_raises_and_changes_nothing(robot):
+    c = controller(robot)
     c.reset(Q0)
     c.hold(Q0 + 1e-3)
     for k in range(3):

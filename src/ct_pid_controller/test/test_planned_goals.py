@@ -10,23 +10,23 @@ import pytest
 
 from ct_pid_controller.feasibility import GoalRefused, Limits, check_trajectory
 from minjerk_planner.planning import MotionRequest, plan
-from puma_description import load_table
+from puma_description.robot import load_robot
 
-TABLE = load_table()
+ROBOT = load_robot("puma560")
 
 
 @pytest.mark.parametrize("kind", ["minmax_jerk", "min_energy"])
 def test_plans_at_t_min_pass_the_controller_check_after_ns_rounding(kind):
     rng = np.random.default_rng(3)
-    lim = Limits.from_table(TABLE)
+    lim = Limits.from_robot(ROBOT)
     refused = []
     for _ in range(60):
         q0 = rng.uniform(-0.4, 0.4, 6) + np.array([0, 0.6, -1.0, 0, 0, 0])
         qf = q0 + rng.uniform(-0.5, 0.5, 6) * rng.choice([0.01, 1.0])
-        p = plan(MotionRequest(start_joints=q0, goal_joints=qf, kind=kind, sample_period=0.01), TABLE)
+        p = plan(MotionRequest(start_joints=q0, goal_joints=qf, kind=kind, sample_period=0.01), ROBOT)
         times = np.round(p.time * 1e9) / 1e9  # what a JointTrajectory carries
         try:
-            check_trajectory(TABLE.joint_names, TABLE.joint_names, times, p.q, p.qd, p.qdd, lim, slack=1e-4)
+            check_trajectory(ROBOT.joint_names, ROBOT.joint_names, times, p.q, p.qd, p.qdd, lim, slack=1e-4)
         except GoalRefused as e:
             refused.append(str(e))
     assert refused == []

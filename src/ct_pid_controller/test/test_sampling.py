@@ -11,8 +11,8 @@ S = np.array([1.0, -0.6, 0.8, 1.2, -0.9, 1.5])
 DT = 1e-3
 
 
-def planned(kind, table, dt=DT):
-    T = float(timing.t_min(kind, S, table.v_max, table.a_max))
+def planned(kind, robot, dt=DT):
+    T = float(timing.t_min(kind, S, robot.v_max, robot.a_max))
     t = np.arange(int(np.floor(T / dt)) + 1) * dt
     if t[-1] < T - 1e-12:
         t = np.append(t, T)
@@ -21,8 +21,8 @@ def planned(kind, table, dt=DT):
 
 
 @pytest.mark.parametrize("kind", [MIN_ENERGY, MINMAX_JERK])
-def test_exact_at_knots(kind, table):
-    T, traj = planned(kind, table)
+def test_exact_at_knots(kind, robot):
+    T, traj = planned(kind, robot)
     d = traj.sample(traj.times)
     np.testing.assert_allclose(d.q, traj.positions, rtol=0, atol=1e-13)
     np.testing.assert_allclose(d.qd, traj.velocities[:-1].tolist() + [np.zeros(6)], rtol=0, atol=1e-11)
@@ -30,12 +30,12 @@ def test_exact_at_knots(kind, table):
 
 
 @pytest.mark.parametrize("kind", [MIN_ENERGY, MINMAX_JERK])
-def test_mid_knot_error_tiny(kind, table):
+def test_mid_knot_error_tiny(kind, robot):
     # 1 kHz knots of the paper's profiles. The quintic is reproduced exactly, the
     # piecewise cubic too except in the two segments that hold a jerk switch (T/4,
     # 3T/4), where the acceleration has a kink no C2 interpolant follows: there the
     # error is a small fraction of (jerk jump) x (knot spacing).
-    T, traj = planned(kind, table)
+    T, traj = planned(kind, robot)
     tm = (traj.times[:-1] + traj.times[1:]) / 2
     exact = profiles.evaluate(kind, S, T, tm)
     d = traj.sample(tm)
@@ -54,7 +54,7 @@ def test_mid_knot_error_tiny(kind, table):
         assert e[~switch].max() < tol
 
 
-def test_min_energy_reproduced_from_few_knots(table):
+def test_min_energy_reproduced_from_few_knots(robot):
     # The quintic is a quintic Hermite on every sub-interval: 4 irregular knots suffice.
     T = 1.7
     tk = np.array([0.0, 0.3, 1.1, T])

@@ -5,7 +5,7 @@ the planner's own boundary-state quintic, and the controller's fit of positions 
 and sends the goal with that stamp; under ``replace`` it takes over exactly there."""
 import numpy as np
 import pytest
-from test_supervisor import MS, NAMES, Q0, TABLE, finished, make, planned, started
+from test_supervisor import MS, NAMES, Q0, ROBOT, finished, make, planned, started
 
 from ct_pid_controller import feasibility as codes
 from ct_pid_controller.feasibility import Limits, check_trajectory
@@ -14,8 +14,8 @@ from minjerk_planner import boundary
 from minjerk_planner.profiles import MIN_ENERGY
 
 NS = 1_000_000_000
-LIM = Limits.from_table(TABLE)
-BLIM = boundary.Limits(TABLE.v_max, TABLE.a_max, TABLE.j_max)
+LIM = Limits.from_robot(ROBOT)
+BLIM = boundary.Limits(ROBOT.v_max, ROBOT.a_max, ROBOT.j_max)
 Q1 = Q0 + 0.9
 
 
@@ -131,7 +131,7 @@ def test_the_brake_after_a_path_violation_is_within_v_a_j():
     stop = sup.stop
     t = np.union1d(np.linspace(0, stop.T, 20001), stop.trajectory.knots)
     d = stop.trajectory.derivatives(t, 3)
-    for k, lim in ((1, TABLE.v_max), (2, TABLE.a_max), (3, TABLE.j_max)):
+    for k, lim in ((1, ROBOT.v_max), (2, ROBOT.a_max), (3, ROBOT.j_max)):
         assert np.all(np.abs(d[k]) <= lim * (1 + 1e-9)), k
     arm.run(int(stop.T * 1000) + 5)
     assert sup.mode == "holding" and np.all(arm.ticks[-1].desired.qd == 0.0)

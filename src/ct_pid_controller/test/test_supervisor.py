@@ -13,10 +13,10 @@ from ct_pid_controller.model import build_model
 from ct_pid_controller.supervisor import (Feedback, Finished, Goal, Supervisor, SupervisorConfig,
                                           Tolerances, resolve_tolerances)
 from minjerk_planner.planning import MotionRequest, plan
-from puma_description import load_table
+from puma_description.robot import load_robot
 
-TABLE = load_table()
-NAMES = list(TABLE.joint_names)
+ROBOT = load_robot("puma560")
+NAMES = list(ROBOT.joint_names)
 N = 6
 MS = 1_000_000
 Q0 = np.array([0.1, 0.6, -0.9, 0.2, 0.5, -0.3])
@@ -28,9 +28,9 @@ def tolerances(path=0.05, goal=0.01, goal_time=0.5):
 
 
 def make(policy="replace", **kw):
-    model, data = build_model(None, TABLE, armature=False)
-    ctl = Controller(model, data, make_gains(40.0, N), TABLE.tau_max, integral_limit=0.005, max_dt=0.002)
-    cfg = SupervisorConfig(tolerances(**kw), TABLE.v_max, TABLE.a_max, TABLE.j_max, policy=policy)
+    model, data = build_model(ROBOT, armature=False)
+    ctl = Controller(model, data, make_gains(40.0, N), ROBOT.tau_max, integral_limit=0.005, max_dt=0.002)
+    cfg = SupervisorConfig(tolerances(**kw), ROBOT.v_max, ROBOT.a_max, ROBOT.j_max, policy=policy)
     logs = []
     sup = Supervisor(ctl, cfg, log=lambda lvl, text: logs.append((lvl, text)))
     sup.logs = logs
@@ -39,8 +39,8 @@ def make(policy="replace", **kw):
 
 def planned(q0, qf, kind="min_energy", duration=0.5):
     p = plan(MotionRequest(start_joints=np.asarray(q0), goal_joints=np.asarray(qf), kind=kind,
-                           sample_period=0.001, duration=duration), TABLE)
-    return check_trajectory(NAMES, NAMES, p.time, p.q, p.qd, p.qdd, Limits.from_table(TABLE))
+                           sample_period=0.001, duration=duration), ROBOT)
+    return check_trajectory(NAMES, NAMES, p.time, p.q, p.qd, p.qdd, Limits.from_robot(ROBOT))
 
 
 class Arm:
@@ -164,11 +164,11 @@ def test_cancel_stops_smoothly_within_limits_then_holds():
     d = [t.desired for t in arm.ticks[-3000:]]
     qd = np.array([x.qd for x in d])
     qdd = np.array([x.qdd for x in d])
-    assert np.all(np.abs(qd) <= TABLE.v_max + 1e-9) and np.all(np.abs(qdd) <= TABLE.a_max + 1e-9)
+    assert np.all(np.abs(qd) <= ROBOT.v_max + 1e-9) and np.all(np.abs(qdd) <= ROBOT.a_max + 1e-9)
     # continuous desired acceleration through the cancel: per tick it changes by at most one
     # tick's jerk at the jerk limit, never by a step
     jumps = np.abs(np.diff(np.vstack([before.qdd, qdd]), axis=0)).max(axis=0)
-    assert np.all(jumps <= TABLE.j_max * 1e-3 * (1 + 1e-9)), jumps
+    assert np.all(jumps <= ROBOT.j_max * 1e-3 * (1 + 1e-9)), jumps
     assert np.abs(qd[-1]).max() == 0.0 and sup.mode == "holding"
     np.testing.assert_allclose(arm.ticks[-1].desired.q, arm.ticks[-2].desired.q)
 
@@ -292,7 +292,7 @@ def test_tolerances_from_joint_tolerance_rows():
 def test_real_dynamics_closed_loop_cancel_brings_the_arm_to_rest():
     """The controller's own model as the plant (Pinocchio aba, semi-implicit Euler)."""
     sup = make()
-    model, data = build_model(None, TABLE, armature=False)
+    model, data = build_model(ROBOT, armature=False)
     q, qd, t = Q0.copy(), np.zeros(N), 0
     for _ in range(5):
         t += MS
