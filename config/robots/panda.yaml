@@ -22,3 +22,10 @@ joint_limits:
   panda_joint5: {has_acceleration_limits: true, max_acceleration: 15.0, has_jerk_limits: true, max_jerk: 7500.0}
   panda_joint6: {has_acceleration_limits: true, max_acceleration: 20.0, has_jerk_limits: true, max_jerk: 10000.0}
   panda_joint7: {has_acceleration_limits: true, max_acceleration: 20.0, has_jerk_limits: true, max_jerk: 10000.0}
+demo:
+  # Hand pointing down; a 0.52 m line from the right of the base to its left front, rising 0.1 m,
+  # orientation held (the redundancy resolved by the least-norm joint motion along it). Every
+  # paper kind plans it (T_min 0.73 to 1.0 s); duration the paper's 1.8 s.
+  start_joints: [-0.6, -0.4, 0.0, -2.4, 0.0, 2.0, 0.18539816339744828]
+  goal_pose: {p: [0.45, 0.26, 0.46], n: [1.0, 0.0, 0.0], o: [0.0, -1.0, 0.0], a: [0.0, 0.0, -1.0]}
+  duration: 1.8

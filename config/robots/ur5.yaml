@@ -25,3 +25,10 @@ joint_limits:
   wrist_1_joint:       {has_acceleration_limits: true, max_acceleration: 12.0, has_jerk_limits: true, max_jerk: 240.0}
   wrist_2_joint:       {has_acceleration_limits: true, max_acceleration: 12.0, has_jerk_limits: true, max_jerk: 240.0}
   wrist_3_joint:       {has_acceleration_limits: true, max_acceleration: 12.0, has_jerk_limits: true, max_jerk: 240.0}
+demo:
+  # Tool pointing down, elbow up; a 0.47 m diagonal line across the front of the base (reach
+  # 0.37 -> 0.81 m from the base axis), orientation held. Every paper kind plans it (T_min 0.92 to
+  # 1.24 s); duration the paper's 1.8 s.
+  start_joints: [0.0, -1.9, 1.9, -1.5707963267948966, -1.5707963267948966, 0.0]
+  goal_pose: {p: [0.70, 0.41, 0.31], n: [0.0, -1.0, 0.0], o: [-1.0, 0.0, 0.0], a: [0.0, 0.0, -1.0]}
+  duration: 1.8

@@ -16,7 +16,8 @@ Derivatives are analytic: with ``A = J J^T``, ``A y = X'``, differentiating ``g'
 along the path gives ``g''`` from ``J'`` and ``g'''`` from ``J''`` (``puma_description.chain``);
 no difference stencil, so g, g', g'', g''' agree to round-off.
 
-Construction integrates the equation on ``COARSE_STEPS`` RK4 steps (each node corrected),
+Construction integrates the equation on ``coarse_steps(line)`` RK4 steps (each node corrected;
+their number grows with the line's length and turn, so it is a function of the request),
 then fills the check grid (``path.CHECK_INTERVALS`` + 1 points) and any evaluation point by
 one RK4 step from the nearest node plus the correction, all points at once. It refuses the
 path (IKError, with the path parameter, the joint and the value) where a point leaves the
@@ -28,12 +29,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from puma_description.chain import min_norm_solve, pose_error
+from puma_description.chain import min_norm_solve, pose_error, pose_error_one
 
 from . import kinematics as kin
 from .path import CHECK_INTERVALS, CHUNK, MAX_STEP, CartesianPath
 
+# RK4 steps of the continuation: one per STEP_LENGTH of the tool's travel or STEP_ANGLE of its
+# turn, at least MIN_STEPS, at most COARSE_STEPS.
 COARSE_STEPS = 120
+MIN_STEPS = 8
+STEP_LENGTH = 0.005
+STEP_ANGLE = 0.01
 NEWTON_TOL = 1e-13
 NEWTON_MAX = 12
 # The IK of a pose is converged within this (m and rad), or it is refused.
@@ -61,7 +67,7 @@ class ContinuationPath(CartesianPath):
     :class:`path.CartesianPath` (``pose``, ``__call__(s, order)``, ``derivatives``, ``grid``,
     ``s_grid``, ``check_joints``, ``line_error``)."""
 
-    def __init__(self, T_start, T_goal, q_start, robot, configuration=None):
+    def __init__(self, T_start, T_goal, q_start, robot, configuration=None, grid=True):
         parse_configuration(configuration)
         self.table = robot
         self.robot = robot
@@ -86,7 +92,7 @@ class ContinuationPath(CartesianPath):
         self.q_start, self.configuration = q, ""
         self._set_line(T0, T1, n)
         self.twist = np.concatenate([self.p1 - self.p0, self._R0m @ self._w])
-        self._solve_grid()
+        self._solve_grid(grid)
 
     # ------------------------------------------------------------------ solving
     def _rate(self, q):
@@ -143,22 +149,52 @@ class ContinuationPath(CartesianPath):
             f"{robot.joint_names[j]} = {kin.beyond_limit_text(qk[j], robot.q_min[j], robot.q_max[j])}"
             for j in bad))
 
-    def _solve_grid(self):
-        K = COARSE_STEPS
+    def _rk4_one(self, q, h):
+        rate = lambda x: min_norm_solve(self._kin.fk_jacobian_one(x)[1], self.twist)  # noqa: E731
+        k1 = rate(q)
+        k2 = rate(q + 0.5 * h * k1)
+        k3 = rate(q + 0.5 * h * k2)
+        k4 = rate(q + h * k3)
+        return q + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    def _correct_one(self, q, s):
+        Tt = self.pose(s)
+        err = np.inf
+        for _ in range(NEWTON_MAX):
+            T, J = self._kin.fk_jacobian_one(q)
+            e = pose_error_one(Tt, T)
+            err = float(np.abs(e).max())
+            if err <= NEWTON_TOL:
+                break
+            q = q + min_norm_solve(J, e)
+        return q, err
+
+    def coarse_steps(self) -> int:
+        return int(np.clip(np.ceil(max(self.path_length / STEP_LENGTH, self.rotation_angle / STEP_ANGLE)),
+                           MIN_STEPS, COARSE_STEPS))
+
+    def _solve_grid(self, grid=True):
+        K = self.coarse_steps()
         nodes = np.empty((K + 1, self.dof))
         nodes[0] = q = self.q_start
         s_nodes = np.arange(K + 1) / K
         if not self.is_point:
-            for k in range(K):  # the one sequential part: each node starts the next
-                q = self._rk4(q, 1.0 / K)
-                q, err = self._correct(q, s_nodes[k + 1])
-                e = self._refuse_at(s_nodes[k + 1:k + 2], q[None], np.atleast_1d(err))
-                if e is not None:
-                    raise e
+            # The one sequential part (each node starts the next), one configuration at a time
+            # through Pinocchio; singularities are checked on the whole grid below.
+            for k in range(K):
+                q, err = self._correct_one(self._rk4_one(q, 1.0 / K), s_nodes[k + 1])
+                if not err <= CONVERGED or not self.robot.within_limits(q):
+                    raise self._refuse_at(s_nodes[k + 1:k + 2], q[None], np.atleast_1d(err))
                 nodes[k + 1] = q
         else:
             nodes[:] = q
         self._nodes, self._s_nodes = nodes, s_nodes
+        if not grid:  # the goal IK alone: the nodes, checked for singularities
+            e = self._refuse_at(s_nodes, nodes)
+            if e is not None:
+                raise e
+            self.goal_joints = nodes[-1].copy()
+            return
         s = np.arange(CHECK_INTERVALS + 1) / CHECK_INTERVALS
         q = self._fill(s)
         e = self._refuse_at(s, q)
@@ -275,12 +311,11 @@ def nearest_solution(robot, T, q_near, max_iter: int = 200):
     lam = 1e-3
     err = np.inf
     for _ in range(max_iter):
-        T_q, z, p = k.frames(q)
-        e = pose_error(T, T_q)
+        T_q, J = k.fk_jacobian_one(q)
+        e = pose_error_one(T, T_q)
         err = float(np.abs(e).max())
         if err <= NEWTON_TOL:
             break
-        J = k._jacobian(T_q, z, p)
         dq = J.T @ np.linalg.solve(J @ J.T + lam * np.eye(6), e)
         step = np.abs(dq).max()
         if step > 0.2:
@@ -298,8 +333,8 @@ def ikine(robot, T, q_near, configuration=None):
     q_near = np.asarray(q_near, dtype=float).reshape(-1)
     T0 = robot.kinematics.fkine(q_near)
     try:
-        path = ContinuationPath(T0, T, q_near, robot)
-        return path.grid[0, -1].copy(), "", ""
+        path = ContinuationPath(T0, T, q_near, robot, grid=False)
+        return path.goal_joints, "", ""
     except kin.IKError as blocked:
         q, err = nearest_solution(robot, T, q_near)
         if err > CONVERGED:

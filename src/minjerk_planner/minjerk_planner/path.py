@@ -100,7 +100,7 @@ class CartesianPath:
     ``grid`` ``(4, K, dof)``: g, g', g'', g''' on it.
     """
 
-    def __new__(cls, T_start, T_goal, q_start, table, configuration=None):
+    def __new__(cls, T_start, T_goal, q_start, table, *args, **kwargs):
         if cls is CartesianPath and not uses_closed_form(table):
             from .continuation import ContinuationPath
 

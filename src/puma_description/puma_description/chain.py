@@ -14,16 +14,14 @@ Revolute (and continuous) joints only: the robot loader refuses prismatic chain 
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 
-def _skew_rot(axis, q):
-    """Rotation matrices ``q.shape + (3, 3)`` about the unit ``axis`` by angles ``q`` (Rodrigues)."""
-    k = axis
-    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    s, c = np.sin(q)[..., None, None], np.cos(q)[..., None, None]
-    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+def _skew(k):
+    return np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
 
 
 def _excl_cumsum(x):
@@ -43,6 +41,11 @@ class ChainKinematics:
         self._origins = np.stack([j.origin for j in robot.chain])  # (n, 4, 4)
         self._axes = np.stack([j.axis for j in robot.chain])  # (n, 3)
         self._tip = robot.tip_offset
+        # Rodrigues per joint: R(q) = I + sin q K + (1 - cos q) K^2 (K, K^2 and I + K^2 once).
+        self._K = np.stack([_skew(k) for k in self._axes])
+        self._IK2 = np.eye(3) + self._K @ self._K
+        self._K2 = self._K @ self._K
+        self._pin = None
 
     # ------------------------------------------------------------------ positions
     def frames(self, q):
@@ -55,15 +58,20 @@ class ChainKinematics:
         p = np.zeros(lead + (3,))
         z = np.empty(lead + (self.n, 3))
         pts = np.empty(lead + (self.n, 3))
-        for i in range(self.n):  # a loop over joints (<= 7), every configuration at once
+        rows = lead + (3, 3)
+        # R @ M for a constant M as one (N*3, 3) @ (3, 3) product (a batched matmul of 3x3
+        # blocks costs a call per block); a loop over joints (<= 7), every configuration at once.
+        right = lambda R, M: (R.reshape(-1, 3) @ M).reshape(rows)  # noqa: E731
+        for i in range(self.n):
             O = self._origins[i]
             p = p + R @ O[:3, 3]
-            R = R @ O[:3, :3]
+            R = right(R, O[:3, :3])
             z[..., i, :] = R @ self._axes[i]
             pts[..., i, :] = p
-            R = R @ _skew_rot(self._axes[i], q[..., i])
+            qi = q[..., i, None, None]
+            R = right(R, self._IK2[i]) + np.sin(qi) * right(R, self._K[i]) - np.cos(qi) * right(R, self._K2[i])
         T = np.zeros(lead + (4, 4))
-        T[..., :3, :3] = R @ self._tip[:3, :3]
+        T[..., :3, :3] = right(R, self._tip[:3, :3])
         T[..., :3, 3] = p + R @ self._tip[:3, 3]
         T[..., 3, 3] = 1.0
         return T, z, pts
@@ -71,6 +79,25 @@ class ChainKinematics:
     def fkine(self, q) -> np.ndarray:
         """Tip poses ``(..., 4, 4)`` in base_link."""
         return self.frames(q)[0]
+
+    def fk_jacobian_one(self, q):
+        """``(T (4, 4), J (6, n))`` of one configuration through Pinocchio (C++; the sequential
+        callers' fast path; the same numbers as :meth:`frames` to round-off)."""
+        import pinocchio as pin
+
+        if self._pin is None:
+            model = self.robot.pin_model()
+            data = model.createData()
+            fid = model.getFrameId(self.robot.tip_link)
+            pin.framesForwardKinematics(model, data, np.zeros(model.nq))
+            base = data.oMf[model.getFrameId(self.robot.base_link)].homogeneous
+            self._pin = (model, data, fid, np.linalg.inv(base), base[:3, :3].T.copy())
+        model, data, fid, base_inv, Rb = self._pin
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        T = base_inv @ data.oMf[fid].homogeneous
+        J[:3] = Rb @ J[:3]
+        J[3:] = Rb @ J[3:]
+        return T, J
 
     def jacobian(self, q) -> np.ndarray:
         """Geometric Jacobian ``(..., 6, n)``: rows ``[v; w]`` of the tip in base_link."""
@@ -122,14 +149,48 @@ class ChainKinematics:
         return J1, J2
 
 
+def rotation_log(R) -> np.ndarray:
+    """Rotation vectors ``(..., 3)`` of rotation matrices ``(..., 3, 3)``: the skew part's closed
+    form away from pi (angle < ``LOG_NEAR_PI``), scipy's general one near it."""
+    w = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    c = np.clip(0.5 * (R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0), -1.0, 1.0)
+    s = 0.5 * np.linalg.norm(w, axis=-1)
+    th = np.arctan2(s, c)
+    # theta / (2 sin theta), its series below 1e-4 (exact to round-off there)
+    f = np.where(th < 1e-4, 0.5 + th * th / 12.0, th / (2.0 * np.where(s > 0, s, 1.0)))
+    out = f[..., None] * w
+    near = th > LOG_NEAR_PI
+    if np.any(near):
+        out[near] = Rotation.from_matrix(R[near]).as_rotvec()
+    return out
+
+
+LOG_NEAR_PI = 3.0
+
+
+def pose_error_one(T_goal, T) -> np.ndarray:
+    """:func:`pose_error` of one pose pair, with scalar arithmetic (the sequential callers')."""
+    E = (T_goal[:3, :3] @ T[:3, :3].T).tolist()
+    wx, wy, wz = E[2][1] - E[1][2], E[0][2] - E[2][0], E[1][0] - E[0][1]
+    s = 0.5 * math.sqrt(wx * wx + wy * wy + wz * wz)
+    c = min(1.0, max(-1.0, 0.5 * (E[0][0] + E[1][1] + E[2][2] - 1.0)))
+    th = math.atan2(s, c)
+    e = np.empty(6)
+    e[:3] = T_goal[:3, 3] - T[:3, 3]
+    if th > LOG_NEAR_PI:
+        e[3:] = Rotation.from_matrix(np.asarray(E)).as_rotvec()
+    else:
+        f = 0.5 + th * th / 12.0 if th < 1e-4 else th / (2.0 * s)
+        e[3:] = (f * wx, f * wy, f * wz)
+    return e
+
+
 def pose_error(T_goal, T) -> np.ndarray:
     """``(..., 6)``: ``[p_goal - p; log(R_goal R^T)]`` in base_link (the twist that reaches
     ``T_goal`` from ``T`` to first order, in the Jacobian's frame)."""
     e = np.empty(np.broadcast_shapes(np.shape(T_goal), np.shape(T))[:-2] + (6,))
     e[..., :3] = T_goal[..., :3, 3] - T[..., :3, 3]
-    Rerr = T_goal[..., :3, :3] @ np.swapaxes(T[..., :3, :3], -1, -2)
-    flat = Rerr.reshape(-1, 3, 3)
-    e[..., 3:] = Rotation.from_matrix(flat).as_rotvec().reshape(e.shape[:-1] + (3,))
+    e[..., 3:] = rotation_log(T_goal[..., :3, :3] @ np.swapaxes(T[..., :3, :3], -1, -2))
     return e
 
 
