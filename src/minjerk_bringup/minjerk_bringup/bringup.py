@@ -144,9 +144,13 @@ def defaults(cfg=None) -> dict[str, str]:
     return {"profile": str(p.get("profile", "realistic")), "mode": str(p.get("mode", "lockstep"))}
 
 
-def overrides(plant: str | None, mode: str | None) -> dict[str, list[str]]:
-    """Per-node ``-p name:=value`` arguments for the command-line options."""
+def overrides(plant: str | None, mode: str | None, robot=None) -> dict[str, list[str]]:
+    """Per-node ``-p name:=value`` arguments for the command-line options (``robot``: a Robot;
+    every node gets the same robot file)."""
     o: dict[str, list[str]] = {n[0]: [] for n in NODES}
+    if robot is not None:
+        for name in o:
+            o[name] += ["-p", f"robot:={robot.spec}"]
     if plant:
         o["puma_sim"] += ["-p", f"profile:={plant}"]
     if plant == "ideal":
@@ -178,8 +182,9 @@ class Child:
 class Bringup:
     """Start the suite's nodes; use as a context manager or call start()/stop()."""
 
-    def __init__(self, plant=None, mode=None, log_dir=None, echo=sys.stdout, extra=None):
+    def __init__(self, plant=None, mode=None, log_dir=None, echo=sys.stdout, extra=None, robot=None):
         d = defaults()
+        self.robot = robot
         # the effective values (the controller's model follows the plant in force)
         self.plant, self.mode = plant or d["profile"], mode or d["mode"]
         self.log_dir = log_dir or tempfile.mkdtemp(prefix="minjerk-bringup-")
@@ -191,7 +196,7 @@ class Bringup:
     def start(self):
         cfg = config_dir()
         self.guard = Guard()
-        ov = overrides(self.plant, self.mode)
+        ov = overrides(self.plant, self.mode, self.robot)
         for name, pkg, exe, params in NODES:
             argv = [executable(pkg, exe), "--ros-args", "--params-file", str(cfg / params),
                     *ov[name], *self.extra.get(name, [])]
@@ -278,8 +283,12 @@ def run(args) -> int:
         from .single import run_single_process
 
         return run_single_process(args)
-    b = Bringup(plant=args.plant, mode=args.mode)
+    from .common import load_robot_arg
+
+    robot = load_robot_arg(args)
+    b = Bringup(plant=args.plant, mode=args.mode, robot=robot)
     src = {k: "command line" if v else "config/puma_sim.yaml" for k, v in (("plant", args.plant), ("mode", args.mode))}
+    print(f"minjerk bringup: robot {robot.describe()}")
     print(f"minjerk bringup: plant {b.plant} ({src['plant']}), mode {b.mode} ({src['mode']}), "
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, discovery LOCALHOST")
     stop = {"flag": False}

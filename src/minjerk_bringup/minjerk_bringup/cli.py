@@ -13,11 +13,11 @@ import argparse
 import os
 import sys
 
-from .common import add_goal_arguments, config_dir, executable, join_vector_args
+from .common import add_goal_arguments, add_robot_argument, config_dir, executable, join_vector_args
 
 
-def _exec_node(package, exe, params, extra=()):
-    argv = [executable(package, exe), *extra, "--ros-args", "--params-file", str(config_dir() / params)]
+def _exec_node(package, exe, params, extra=(), ros_args=()):
+    argv = [executable(package, exe), *extra, "--ros-args", "--params-file", str(config_dir() / params), *ros_args]
     os.execv(argv[0], argv)
 
 
@@ -48,9 +48,11 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument("--json", action="store_true", help="print the response as JSON")
     c.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the service, for its one answer, and (with --wait) for the controller")
 
-    sub.add_parser("planner", help="start the minjerk_planner node (config/planner.yaml)")
+    pl = sub.add_parser("planner", help="start the minjerk_planner node (config/planner.yaml)")
+    add_robot_argument(pl)
 
     b = sub.add_parser("bringup", help="start puma_sim, ct_pid_controller and minjerk_planner")
+    add_robot_argument(b)
     b.add_argument("--plant", choices=("ideal", "realistic"), default=None,
                    help="plant profile (default: config/sim.yaml's)")
     b.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
@@ -67,6 +69,7 @@ def parser() -> argparse.ArgumentParser:
     e.add_argument("--json", action="store_true", help="one JSON object per line")
 
     r = sub.add_parser("reproduce", help="the paper's Section 6 experiment (make demo)")
+    add_robot_argument(r)
     r.add_argument("--kinds", default=",".join(("minmax_jerk", "min_energy", "cartesian_triangular",
                                                  "cartesian_constant_velocity")),
                    help="comma-separated kinds (default: all four)")
@@ -88,7 +91,18 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    from puma_description.robot import RobotFileError
+
+    try:
+        return _main(argv)
+    except RobotFileError as e:  # a bad robot file: one line, exit code 2
+        print(f"minjerk: {e}", file=sys.stderr)
+        return 2
+
+
+def _main(argv=None) -> int:
     from .offline import join_vector_args as join_plan_vectors
+    from .common import load_robot_arg, robot_ros_args
 
     args = parser().parse_args(join_plan_vectors(join_vector_args(sys.argv[1:] if argv is None else argv)))
     if args.command == "plan":
@@ -100,7 +114,7 @@ def main(argv=None) -> int:
 
         return client.run(args)
     if args.command == "planner":
-        _exec_node("minjerk_planner", "minjerk_planner", "planner.yaml")
+        _exec_node("minjerk_planner", "minjerk_planner", "planner.yaml", ros_args=robot_ros_args(load_robot_arg(args)))
     if args.command == "bringup":
         from . import bringup
 

@@ -48,18 +48,38 @@ def vector(text: str) -> np.ndarray:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
+def add_robot_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", default="puma560",
+                   help="the robot: a name in config/robots (puma560, ur5, panda) or a robot file's path "
+                        "(default puma560)")
+
+
+def load_robot_arg(args):
+    """The Robot of ``--robot``; a bad robot file raises RobotFileError (the CLI prints one line, exit 2)."""
+    from puma_description.robot import load_robot
+
+    return load_robot(getattr(args, "robot", None) or "puma560")
+
+
+def robot_ros_args(robot) -> list[str]:
+    """``-p robot:=<file>`` for a node: the resolved robot file, so every node reads the same file."""
+    return ["-p", f"robot:={robot.spec}"]
+
+
 def add_goal_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--kind", default="", help="minmax_jerk | min_energy | cartesian_triangular | "
                    "cartesian_constant_velocity (default: the planner's default_kind)")
-    p.add_argument("--start-joints", type=vector, help="q1,...,q6 (rad)")
-    p.add_argument("--goal-joints", type=vector, help="q1,...,q6 (rad)")
+    add_robot_argument(p)
+    p.add_argument("--start-joints", type=vector, help="q1,...,qn (rad), n = the robot's joints")
+    p.add_argument("--goal-joints", type=vector, help="q1,...,qn (rad)")
     for k, what in (("p", "position x,y,z (m)"), ("n", "normal n (column 1 of R)"),
                     ("o", "orientation o (column 2 of R)"), ("a", "approach a (column 3 of R)")):
         p.add_argument(f"--goal-{k}", type=vector, help=f"goal {what}")
     p.add_argument("--duration", type=float, default=0.0, help="T (s); 0 = the minimum time T_min")
     p.add_argument("--dt", type=float, default=0.0, help="sample period (s); 0 = the default")
     p.add_argument("--configuration", default="",
-                   help='IK configuration, e.g. "right up noflip"; default: nearest the start')
+                   help='IK configuration of the PUMA, e.g. "right up noflip"; default: nearest the start '
+                        '(a numeric-IK robot takes "" or "nearest")')
 
 
 def goal_pose(args):

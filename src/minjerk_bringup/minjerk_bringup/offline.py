@@ -21,12 +21,12 @@ def add_arguments(p) -> None:
 
     p.add_argument("--timing", default="", help="kinematic (default: the v/a/j limits, eq. 3.16) | dynamic "
                    "(also the torque limits with the controller's model)")
-    p.add_argument("--start-velocities", type=vector, help="q'1,...,q'6 (rad/s) at the start; default rest "
+    p.add_argument("--start-velocities", type=vector, help="q'1,...,q'n (rad/s) at the start; default rest "
                    "(joint kinds only)")
-    p.add_argument("--start-accelerations", type=vector, help="q''1,...,q''6 (rad/s^2) at the start; default rest")
+    p.add_argument("--start-accelerations", type=vector, help="q''1,...,q''n (rad/s^2) at the start; default rest")
     p.add_argument("--via", type=vector, action="append", default=None,
-                   help="q1,...,q6 (rad): a via point; repeat in order (joint kinds only)")
-    p.add_argument("--cost-weights", type=vector, help="R1,...,R6: the diagonal of R of cartesian_min_energy")
+                   help="q1,...,qn (rad): a via point; repeat in order (joint kinds only)")
+    p.add_argument("--cost-weights", type=vector, help="R1,...,Rn: the diagonal of R of cartesian_min_energy")
 
 
 def join_vector_args(argv):
@@ -43,15 +43,21 @@ def join_vector_args(argv):
 def run(args) -> int:
     # Imported here: the parser (add_arguments) is built for every subcommand.
     from minjerk_planner.planning import MotionRequest, PlanningError, plan
-    from puma_description import load_table
+    from puma_description.robot import RobotFileError
 
-    table = load_table()
+    from .common import load_robot_arg
+
+    try:
+        table = load_robot_arg(args)
+    except RobotFileError as e:
+        print(f"minjerk plan: {e}", file=sys.stderr)
+        return 2
     try:
         from .common import goal_pose
 
         pose = goal_pose(args)
         if args.start_joints is None:
-            raise ValueError("--start-joints q1,...,q6 is required offline (no /joint_states to read)")
+            raise ValueError(f"--start-joints q1,...,q{table.n} is required offline (no /joint_states to read)")
         if pose is None and args.goal_joints is None:
             raise ValueError("give --goal-joints or --goal-p/--goal-n/--goal-o/--goal-a")
         vias = getattr(args, "via", None)
@@ -72,7 +78,7 @@ def run(args) -> int:
             "kind": p.kind, "duration": p.duration, "t_min": p.t_min,
             "t_min_per_joint": p.t_min_per_joint.tolist(),
             "velocity_limits": table.v_max.tolist(), "acceleration_limits": table.a_max.tolist(),
-            "joint_names": list(p.joint_names), "configuration": p.configuration,
+            "robot": table.name, "joint_names": list(p.joint_names), "configuration": p.configuration,
             "time": p.time.tolist(), "positions": p.q.tolist(), "velocities": p.qd.tolist(),
             "accelerations": p.qdd.tolist(), "jerks": p.qddd.tolist(),
             "timing": p.timing, "jerk_limits": p.jerk_limits.tolist(), "effort_limits": p.effort_limits.tolist(),
@@ -89,6 +95,7 @@ def run(args) -> int:
         data = np.column_stack([p.time, p.q, p.qd, p.qdd, p.qddd])
         w.writerows([f"{x:.12g}" for x in row] for row in data)
     else:
+        print(f"robot {table.describe()}")
         print_summary(p.kind, p.duration, p.t_min, p.t_min_per_joint, p.peak_velocity,
                       p.peak_acceleration, p.peak_jerk, p.joint_names, p.configuration, p.message)
         if p.binding_limit:
@@ -113,10 +120,11 @@ def _via_rows(vias, n):
 
 def print_summary(kind, duration, t_min, t_min_j, pv, pa, pj, names, configuration, message, out=sys.stdout):
     print(f"{kind}: T = {duration:.4f} s, T_min = {t_min:.4f} s, configuration {configuration!r}", file=out)
-    print(f"  {'joint':<8} {'T_min_i (s)':>11} {'|v| (rad/s)':>12} {'|a| (rad/s2)':>13} {'|j| (rad/s3)':>13}", file=out)
+    w = max(8, *(len(n) for n in names))
+    print(f"  {'joint':<{w}} {'T_min_i (s)':>11} {'|v| (rad/s)':>12} {'|a| (rad/s2)':>13} {'|j| (rad/s3)':>13}", file=out)
     for i, n in enumerate(names):
         # No per-joint T_min for the Section 5 kinds and through vias (the joints share one solution).
         ti = f"{t_min_j[i]:>11.4f}" if len(t_min_j) == len(names) else f"{'-':>11}"
-        print(f"  {n:<8} {ti} {pv[i]:>12.4f} {pa[i]:>13.4f} {pj[i]:>13.2f}", file=out)
+        print(f"  {n:<{w}} {ti} {pv[i]:>12.4f} {pa[i]:>13.4f} {pj[i]:>13.2f}", file=out)
     if message:
         print(f"  {message}", file=out)

@@ -12,12 +12,12 @@ from .bringup import NODES, defaults, overrides
 from .common import config_dir
 
 
-def ros_arguments(plant=None, mode=None) -> list[str]:
+def ros_arguments(plant=None, mode=None, robot=None) -> list[str]:
     cfg = config_dir()
     argv = ["--ros-args"]
     for _, _, _, params in NODES:
         argv += ["--params-file", str(cfg / params)]
-    for name, pairs in overrides(plant, mode).items():
+    for name, pairs in overrides(plant, mode, robot).items():
         # "-p profile:=x" would reach every node of the process: prefix the node name.
         argv += [a if a == "-p" else f"{name}:{a}" for a in pairs]
     return argv
@@ -45,7 +45,9 @@ def run_single_process(args) -> int:
 
     d = defaults()
     plant, mode = args.plant or d["profile"], args.mode or d["mode"]
-    rclpy.init(args=ros_arguments(plant, mode), signal_handler_options=SignalHandlerOptions.NO)
+    from .common import load_robot_arg
+
+    rclpy.init(args=ros_arguments(plant, mode, load_robot_arg(args)), signal_handler_options=SignalHandlerOptions.NO)
     stop = install_stop()
     nodes = []
     failures = {"n": 0}

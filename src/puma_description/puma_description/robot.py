@@ -126,6 +126,17 @@ class Robot:
     def size(self) -> int:  # the number of joints, as the limit arrays' size
         return len(self.joint_names)
 
+    @property
+    def spec(self) -> str:
+        """How to name this robot to a node or a CLI: its name when it is the robot file of that
+        name in config/robots, else the file's path."""
+        try:
+            if robot_file(self.name).resolve() == pathlib.Path(self.source).resolve():
+                return self.name
+        except RobotFileError:
+            pass
+        return self.source
+
     def describe(self) -> str:
         """One line for banners and logs: name, joints, IK, file."""
         return f"{self.name} ({self.n} joints {self.base_link} -> {self.tip_link}, ik {self.ik}; {self.source})"
