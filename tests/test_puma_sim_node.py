@@ -46,7 +46,7 @@ def gravity():
 class SimClient:
     """The test's side of the graph; ``commander(q, qd, stamp_ns) -> tau`` answers each state."""
 
-    def __init__(self, node, commander=None, commander_id=TEST_ID):
+    def __init__(self, node, commander=None, commander_id=TEST_ID, names=NAMES):
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
@@ -58,6 +58,8 @@ class SimClient:
         self.node = node
         self.commander = commander
         self.commander_id = commander_id
+        self.names = list(names)  # the joint names commands carry (the robot's)
+        self.state_names = None   # the names of the last /joint_states
         self.holders = []         # every /puma_sim/commander message, in order
         self.states = []          # (stamp_ns, q, qd, tau) of each new stamp, in order
         self.received = 0         # every /joint_states message, re-publications included
@@ -90,6 +92,7 @@ class SimClient:
         s = msg.header.stamp
         ns = s.sec * 1_000_000_000 + s.nanosec
         self.received += 1
+        self.state_names = list(msg.name)
         self.stamps_seen.append(ns)
         if not self.states or ns > self.states[-1][0]:
             self.states.append((ns, np.array(msg.position), np.array(msg.velocity), np.array(msg.effort)))
@@ -112,9 +115,9 @@ class SimClient:
     def _on_description(self, msg):
         self.description = msg.data
 
-    def send(self, effort, stamp_ns, names=NAMES):
+    def send(self, effort, stamp_ns, names=None):
         m = self.JointState()
-        m.name = list(names)
+        m.name = list(self.names if names is None else names)
         m.header.frame_id = self.commander_id
         m.effort = array("d", np.asarray(effort, dtype=float).tobytes())
         m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
@@ -249,6 +252,39 @@ def test_reset_service_good_and_bad_requests_and_limit_report(launch, rclpy_node
     assert client.diag["limit_hits"] == "1" and client.diag["level"] == 1, client.diag
     assert abs(client.states[-1][1][4] - np.deg2rad(100.0)) < 1e-3
     assert "joint position limit reached: ['joint_5']" in sim.output()
+
+
+def test_the_robot_parameter_runs_another_arm(launch, rclpy_node):
+    """robot:=panda (7 joints): names, default start, /robot_description and the banner follow the
+    robot file; gravity compensation (Pinocchio on robot.pin_model()) holds it; resets need 7 values."""
+    import pinocchio as pin
+
+    from puma_description.robot import load_robot
+    from puma_sim.plant import default_positions
+
+    robot = load_robot("panda")
+    model = robot.pin_model()
+    data = model.createData()
+    zero = np.zeros(robot.n)
+
+    def gravity(q):
+        return pin.rnea(model, data, np.asarray(q, dtype=float), zero, zero).copy()
+
+    sim = start_sim(launch, robot="panda", profile="ideal", mode="lockstep", diagnostics_period=0.2)
+    client = SimClient(rclpy_node, commander=lambda q, qd, ns: gravity(q), names=robot.joint_names)
+    client.wait_steps(301, proc=sim)
+    assert client.state_names == list(robot.joint_names)
+    x = as_array(client.states[:301])
+    q = x[:, 1:1 + robot.n]
+    assert np.array_equal(q[0], default_positions(robot)), "unset initial_positions: the robot's default"
+    assert np.max(np.abs(q - q[0])) < 1e-9, "gravity compensation holds the panda"
+    assert spin_until(rclpy_node, lambda: client.description is not None, 5.0)
+    assert client.description == robot.urdf_text
+    assert robot.describe() in sim.output()
+    assert client.wait_diag(lambda d: int(d["steps"]) >= 300 and d["level"] == 0), client.diag
+    client.commander = None
+    res = client.reset([0.0] * 6)
+    assert not res.success and "7 values" in res.message and "panda_joint1" in res.message, res.message
 
 
 # ---------------------------------------------------------------------------- realtime

@@ -198,7 +198,8 @@ def test_set_parameters_take_effect_or_are_refused_with_the_reason(launch, rclpy
     ("dt:=0.0", "dt"),
     ("initial_positions:=[0.0,0.0,3.0,0.0,0.0,0.0]", "joint_3"),
     ("profile:=heavy", "profile"),
-    ("urdf_path:=/nonexistent.urdf", "/nonexistent.urdf"),
+    ("robot:=/nonexistent.yaml", "parameter robot: robot file /nonexistent.yaml: no such file"),
+    ("initial_positions:=[0.0,0.0,0.0]", "initial_positions needs 6 values"),
 ])
 def test_a_bad_start_up_value_is_one_fatal_line(launch, override, words):
     sim = launch("puma_sim", "puma_sim", ros_args=["--params-file", str(PARAMS), "-p", override])

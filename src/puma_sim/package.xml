@@ -3,7 +3,7 @@
 <package format="3">
   <name>puma_sim</name>
   <version>0.1.0</version>
-  <description>PUMA 560 simulator: a ROS-free PyBullet plant (rigid body, reflected rotor inertia, friction, torque saturation and lag, encoders) and a lockstep sim node.</description>
+  <description>Simulator of any serial arm of a robot file (default the PUMA 560): a ROS-free PyBullet plant (rigid body, reflected rotor inertia, friction, torque saturation and lag, encoders) and a lockstep sim node.</description>
   <maintainer email="dev@minjerk.invalid">minjerk developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>

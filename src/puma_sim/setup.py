@@ -15,7 +15,7 @@ setup(
     zip_safe=True,
     maintainer="minjerk developers",
     maintainer_email="dev@minjerk.invalid",
-    description="PyBullet simulator of the PUMA 560 with actuator effects",
+    description="PyBullet simulator of any serial arm of a robot file (default the PUMA 560) with actuator effects",
     license="Apache-2.0",
     tests_require=["pytest"],
     entry_points={"console_scripts": [

@@ -1,4 +1,9 @@
-"""The ``puma_sim`` node: the PyBullet PUMA 560 plant (``plant.py``) on the ROS graph.
+"""The ``puma_sim`` node: the PyBullet plant of one robot (``plant.py``) on the ROS graph.
+
+The robot is the read-only parameter ``robot`` (default ``puma560``): a name of
+config/robots or a robot file path (``puma_description.robot.load_robot``). It is the one
+source of the joint names and order, the limits, the actuators, the default initial
+positions and the URDF (``Robot.urdf_text``, which ``robot_description`` publishes).
 
     ros2 run puma_sim puma_sim --ros-args --params-file config/puma_sim.yaml
     (here: install/puma_sim/lib/puma_sim/puma_sim --ros-args --params-file config/puma_sim.yaml)
@@ -26,7 +31,7 @@ Publishes
     torque actually applied (after saturation and lag; the brake's torque while
     braking), ``header.stamp`` = sim time; ``/clock`` (rosgraph_msgs/Clock, sim
     time, every step); ``robot_description`` (std_msgs/String, transient local,
-    the URDF text, once); ``/diagnostics`` (diagnostic_msgs/DiagnosticArray,
+    the robot's URDF text ``Robot.urdf_text``, once); ``/diagnostics`` (diagnostic_msgs/DiagnosticArray,
     every ``diagnostics_period`` s and at once when the brake engages or
     releases: mode, steps, sim time, real-time factor, braking and why,
     rejected/ignored/late/missing commands, overruns, limit hits, faults).
@@ -34,7 +39,7 @@ Publishes
     the id of the commander holding the arm ("" = free), on every change.
 Services
     ``~/reset`` (minjerk_interfaces/srv/Reset): the arm at the given positions
-    (one per joint, sim joint order, finite, within the URDF limits), at rest.
+    (one per joint, sim joint order, finite, within the robot's limits), at rest.
     The reset state gets the next stamp (t + dt). Refused with a message
     otherwise. A reset frees the arm.
     ``~/release`` (std_srvs/Trigger): frees the arm; the next valid command
@@ -47,8 +52,8 @@ naming it. Not authentication: it keeps a second well-meaning commander off the
 arm; SROS2 (DDS security) is what keeps a hostile one off.
 
 Parameters: the ``SCHEMA`` below (``minjerk_common.params``), loaded from
-``config/puma_sim.yaml``. What shapes the plant (dt, profile, sim_config, mode,
-urdf_path, table_path, gui, initial_positions) is read-only; timeouts, periods
+``config/puma_sim.yaml``. What shapes the plant (robot, dt, profile, sim_config, mode,
+gui, initial_positions) is read-only; timeouts, periods
 and the log throttle change at run time (``ros2 param set``) and take effect at
 once, or are refused with the reason.
 
@@ -73,7 +78,7 @@ Nothing raises out of a callback: exceptions are caught, logged and answered
 with a brake step. Timers run on the steady clock, so the node never waits for
 its own ``/clock`` (do not set ``use_sim_time`` on it).
 
-Main: ``minjerk_common.spin.run`` (one FATAL line for a bad start-up value,
+Main: ``minjerk_common.spin.run`` (one FATAL line for a bad start-up value or robot file,
 Ctrl-C without a traceback, rclpy's EventsExecutor). Publishers and messages are created
 once; per step the node fills the preallocated JointState/Clock messages
 (``array('d')`` from the state's bytes, which the generated setters take
@@ -100,13 +105,13 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from minjerk_common import names
-from minjerk_common.params import Param, ParameterSet
+from minjerk_common.params import Param, ParameterError, ParameterSet
 from minjerk_common.spin import run
 from minjerk_common.stamps import to_ns
 from minjerk_interfaces.srv import Reset
-from puma_description import load_table, urdf_path
+from puma_description.robot import DEFAULT_ROBOT, RobotFileError, load_robot
 
-from .plant import PROFILES, Plant, load_sim_config
+from .plant import PROFILES, Plant, default_positions, load_sim_config
 from .stepping import ERROR, MODES, NS, OK, WARN, SimStepper, dt_to_ns
 
 NODE_NAME = names.SIM_NODE
@@ -130,8 +135,17 @@ def _path(name):
     return check
 
 
+def _robot(value):
+    return ("robot is empty: give a robot name of config/robots (e.g. puma560) or a robot file path"
+            if value == "" else None)
+
+
 #: every parameter of the node, once (``ros2 param describe puma_sim <name>`` shows the rules)
 SCHEMA = (
+    Param("robot", DEFAULT_ROBOT, "The robot: a name of config/robots (puma560, ur5, panda, ...) or a "
+          "robot file path (puma_description.robot.load_robot). The one source of the joint names, "
+          "limits, actuators, default initial positions and of the URDF the plant loads and "
+          "/robot_description publishes.", read_only=True, check=_robot),
     Param("profile", "realistic", "Plant profile of the sim config file.", choices=PROFILES, read_only=True),
     Param("sim_config", None, "Plant-profile file (plain YAML, puma_sim.plant.load_sim_config); "
           "unset = the suite's config/sim.yaml.", type="string", read_only=True, check=_path("sim_config")),
@@ -140,8 +154,10 @@ SCHEMA = (
           choices=MODES, read_only=True),
     Param("dt", 0.001, "Integration step; sim time advances by dt per step (a whole number of ns).",
           unit="s", range=(0.0, 0.1), exclusive_min=True, read_only=True, check=_whole_ns("dt")),
-    Param("initial_positions", [0.0] * 6, "Joint positions at start (sim joint order, within the URDF "
-          "limits), at rest.", unit="rad", length=(6,), read_only=True),
+    Param("initial_positions", None, "Joint positions at start, one per joint of the robot (sim joint "
+          "order, within the robot's limits), at rest; unset = the robot file's demo.start_joints, else "
+          "0 where 0 is inside a joint's limits and the middle of its range where not (puma560: all 0).",
+          type="double_array", unit="rad", read_only=True),
     Param("command_timeout", 0.1, "realtime: wall time without a valid command before the arm brakes "
           "(position held).", unit="s", range=(0.0, INF), exclusive_min=True),
     Param("command_max_age", 0.05, "realtime: a command stamped more than this (sim time) before the "
@@ -162,10 +178,6 @@ SCHEMA = (
     Param("log_throttle_period", 2.0, "Minimum wall time between two log lines of one kind "
           "(rejected or refused commands, limits, faults).", unit="s", range=(0.0, INF), exclusive_min=True),
     Param("gui", False, "Open the PyBullet GUI (needs a display).", read_only=True),
-    Param("urdf_path", None, "URDF the plant loads and /robot_description publishes; unset = "
-          "puma_description's urdf/puma560.urdf.", type="string", read_only=True, check=_path("urdf_path")),
-    Param("table_path", None, "PUMA table (puma_description.load_table); unset = the suite's "
-          "config/puma560.yaml.", type="string", read_only=True, check=_path("table_path")),
 )
 
 _LEVEL_BYTES = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
@@ -177,14 +189,19 @@ class PumaSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self.params = p = ParameterSet(self, SCHEMA, apply=self._apply)
-        table = load_table(p.table_path)
-        config = load_sim_config(p.sim_config, p.profile)
-        urdf = p.urdf_path or str(urdf_path())
-        with open(urdf) as f:
-            self._urdf_text = f.read()
-        self.plant = Plant(table, urdf, config, dt=p.dt, gui=p.gui)
         try:
-            self.plant.reset(list(p.initial_positions))
+            self.robot = robot = load_robot(p.robot)
+        except RobotFileError as e:  # spin.run: one FATAL line naming the fault
+            raise ParameterError(f"parameter robot: {e}") from None
+        config = load_sim_config(p.sim_config, p.profile)
+        q0 = default_positions(robot) if p.initial_positions is None else list(p.initial_positions)
+        if len(q0) != robot.n:
+            raise ValueError(f"parameter initial_positions needs {robot.n} values, one per joint of "
+                             f"{robot.name} ({', '.join(robot.joint_names)}), got {len(q0)} ({q0}); "
+                             "leave it unset for the robot's default")
+        self.plant = Plant(robot, config, dt=p.dt, gui=p.gui)
+        try:
+            self.plant.reset(q0)
         except ValueError as e:
             self.plant.close()
             raise ValueError(f"parameter initial_positions: {e}") from None
@@ -228,13 +245,14 @@ class PumaSimNode(Node):
             self.create_timer(p.dt, self._on_tick, clock=steady)
         self._diag_timer = self.create_timer(p.diagnostics_period, self._on_diag_timer, clock=steady)
 
-        self._desc_pub.publish(String(data=self._urdf_text))
+        self._desc_pub.publish(String(data=robot.urdf_text))
         self._publish_commander()
         self._publish_state(time.monotonic())
         self._publish_diagnostics()
         self.get_logger().info(
-            f"{self.mode}, profile {config['profile']}, dt {p.dt:g} s, joints {self.joint_names}, "
-            f"URDF {urdf}; listening on {names.EFFORT_COMMAND} (one commander: header.frame_id)")
+            f"robot {robot.describe()}; {self.mode}, profile {config['profile']}, dt {p.dt:g} s, "
+            f"joints {self.joint_names}, URDF {robot.urdf_path}; listening on {names.EFFORT_COMMAND} "
+            "(one commander: header.frame_id)")
 
     # ------------------------------------------------------------------ parameters
 
@@ -299,7 +317,7 @@ class PumaSimNode(Node):
         level, message, values = self.stepper.diagnostics(time.monotonic())
         sec, nsec = divmod(self.stepper.stamp_ns, NS)
         status = DiagnosticStatus(level=_LEVEL_BYTES[level], name=f"{self.get_name()}: simulator",
-                                  message=message, hardware_id="puma560 (pybullet)",
+                                  message=message, hardware_id=f"{self.robot.name} (pybullet)",
                                   values=[KeyValue(key=k, value=v) for k, v in values])
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = Time(sec=sec, nanosec=nsec)

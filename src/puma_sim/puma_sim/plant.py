@@ -1,7 +1,9 @@
-"""The PUMA 560 plant: PyBullet rigid-body dynamics plus actuator effects (no rclpy).
+"""The plant of any serial arm: PyBullet rigid-body dynamics plus actuator effects (no rclpy).
 
-One ``Plant`` owns one PyBullet client (DIRECT unless ``gui``) with the URDF
-loaded as a fixed-base multibody, ``URDF_USE_INERTIA_FROM_FILE``, gravity and
+One ``Plant`` owns one PyBullet client (DIRECT unless ``gui``) with the robot's URDF
+(``Robot.urdf_text`` of ``puma_description.robot``: the chain's joints movable, every
+other joint fixed, mesh paths absolute; see :func:`plant_urdf`) loaded as a fixed-base
+multibody, ``URDF_USE_INERTIA_FROM_FILE`` (DIRECT: ``URDF_IGNORE_VISUAL_SHAPES``), gravity and
 time step set, the default velocity motors disabled (``VELOCITY_CONTROL`` with
 force 0), link and joint damping 0 and ``maxJointVelocity`` raised. Each
 ``step(tau_cmd)`` advances one ``dt`` with PyBullet's semi-implicit Euler
@@ -27,13 +29,20 @@ PyBullet has no rotor inertia. With ``armature`` on, the plant hands PyBullet
 Pinocchio on the plant's own URDF, ``model_Ia.armature = Ia``), so that
 PyBullet's ``qdd = M^-1 (tau_bullet - h)`` is the armature-laden
 ``(M + Ia)^-1 (tau - f - h)``. One step therefore equals Pinocchio ``aba``
-with ``model.armature = table.armature``. PyBullet still enforces the URDF
-joint limits on top (``limit_hit`` reports them).
+with ``model.armature = robot.armature``. PyBullet still enforces the robot's
+position limits on top (``limit_hit`` reports them).
+
+Every number of the arm comes from the :class:`~puma_description.robot.Robot`: joint
+names and order, position limits (written into the URDF PyBullet loads, so that a robot
+file's ``joint_limits`` narrower than its URDF are the stops), ``tau_max`` (saturation),
+``armature``, ``viscous``, ``coulomb_pos/neg``, and the gear ratios behind the encoder
+resolution (the PUMA table's ``G``; a robot without gear ratios gets the profile's
+``encoder.default_gear_ratio``). A robot file without actuator numbers has zero
+armature and friction: its ``realistic`` plant adds lag, quantisation and saturation only.
 
 Coulomb friction follows roboticstoolbox's ``Link.friction`` (asymmetric
-levels chosen by the sign of the *joint* velocity, ``|G|`` scaling, so the
-negative gear ratios of joints 1 and 3 need no care), smoothed as
-``tanh(qd / width)``.
+levels chosen by the sign of the *joint* velocity, ``|G|`` scaling, so
+negative gear ratios need no care), smoothed as ``tanh(qd / width)``.
 
 ``brake()`` is an ideal brake: the step's joint torque is chosen so that the
 integrated velocity is ``(q_hold - q) / dt`` with ``q_hold`` the position at the
@@ -42,6 +51,9 @@ holds ``q_hold`` exactly (no drift). The torque needed is unbounded (it is the
 brake's, not the motors') and is reported as ``PlantState.tau``. The actuator
 state (lag, delay line) is set to that torque clipped to ``tau_max``, so that
 releasing the brake starts from a holding torque rather than from zero.
+
+The plant starts at :func:`default_positions` (the robot's ``demo.start_joints``, else 0
+where 0 is inside a joint's limits, else the middle of its range), at rest, ``t = 0``.
 """
 from __future__ import annotations
 
@@ -54,14 +66,16 @@ import os
 import pathlib
 import sys
 import tempfile
+import xml.etree.ElementTree as ET
 from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 import yaml
 
-from puma_description import config_file, friction_torque, urdf_path
+from puma_description import config_file, friction_torque
 from puma_description.friction import FrictionLaw
+from puma_description.robot import Robot, load_robot
 
 SIM_FILE = "sim.yaml"
 PROFILES = ("ideal", "realistic")
@@ -109,7 +123,7 @@ _PROFILE_KEYS = {
     "actuator_lag": {"enabled": bool, "bandwidth_hz": float},
     "command_delay_steps": int,
     "payload": {"mass": float, "com": list, "inertia": list},
-    "encoder": {"enabled": bool, "lines": int, "quadrature": int, "velocity": str},
+    "encoder": {"enabled": bool, "lines": int, "quadrature": int, "velocity": str, "default_gear_ratio": float},
 }
 _COMMON_KEYS = {"gravity": list, "max_joint_velocity": float, "limit_tolerance": float}
 
@@ -159,8 +173,8 @@ def validate_sim_config(cfg: dict) -> dict:
     if p["mass"] < 0 or len(p["com"]) != 3 or len(p["inertia"]) != 3 or min(p["inertia"]) < 0:
         raise ValueError(f"{where}.payload: mass >= 0, com and inertia of 3 values, inertia >= 0")
     e = cfg["encoder"]
-    if e["lines"] <= 0 or e["quadrature"] <= 0:
-        raise ValueError(f"{where}.encoder: lines and quadrature must be positive")
+    if e["lines"] <= 0 or e["quadrature"] <= 0 or e["default_gear_ratio"] <= 0:
+        raise ValueError(f"{where}.encoder: lines, quadrature and default_gear_ratio must be positive")
     if e["velocity"] not in ("exact", "difference"):
         raise ValueError(f"{where}.encoder.velocity must be 'exact' or 'difference', got {e['velocity']!r}")
     return cfg
@@ -188,13 +202,86 @@ def load_sim_config(path=None, profile: str | None = None) -> dict:
     return validate_sim_config(cfg)
 
 
-#: ``puma560.urdf`` of puma_description (its ``urdf_path``; kept under this name for callers)
-default_urdf_path = urdf_path
+def as_robot(robot) -> Robot:
+    """``robot`` as a :class:`Robot`: a Robot, or a robot name / robot file path (``load_robot``)."""
+    if isinstance(robot, Robot):
+        return robot
+    if robot is None or isinstance(robot, (str, os.PathLike)):
+        return load_robot(robot)
+    raise TypeError(f"the plant takes a Robot (puma_description.robot.load_robot) or a robot name or "
+                    f"robot file path, got a {type(robot).__name__}")
 
 
-def urdf_with_payload(urdf: str, mass: float, com, inertia, parent: str = "flange") -> str:
+def default_positions(robot) -> np.ndarray:
+    """Where an arm starts when nobody says: the robot file's ``demo.start_joints`` if it has
+    them, else per joint 0 where 0 is strictly inside the position limits and the middle of
+    the range where it is not (the PUMA: all zeros)."""
+    robot = as_robot(robot)
+    start = robot.demo.get("start_joints")
+    if start is not None:
+        q = np.asarray(start, dtype=float)
+        if q.shape != (robot.n,) or not np.isfinite(q).all() or not robot.within_limits(q):
+            raise ValueError(f"{robot.source}: demo.start_joints must be {robot.n} finite positions within "
+                             f"the joint limits ({', '.join(robot.joint_names)}), got {start!r}")
+        return q
+    inside = (robot.q_min < 0.0) & (0.0 < robot.q_max)
+    return np.where(inside, 0.0, 0.5 * (robot.q_min + robot.q_max))
+
+
+def plant_urdf(robot) -> str:
+    """The URDF text the plant loads: ``robot.urdf_text`` made to say what the robot file says,
+    so that PyBullet and Pinocchio integrate the same arm:
+
+    - the chain's position limits are the robot's (``q_min``, ``q_max``; a robot file may
+      narrow its URDF's, and a continuous joint becomes revolute between them): PyBullet's
+      stops are the robot's;
+    - a chain joint's ``<dynamics damping friction>`` is zeroed: the actuators of the robot
+      file (``armature``, ``viscous``, ``coulomb``; absent = zero) are the plant's only joint
+      losses (PyBullet would apply the URDF's on top; Pinocchio's dynamics ignore them);
+    - a link without ``<inertial>`` gets an explicit zero one: URDF and Pinocchio read it as
+      massless, PyBullet would give it 1 kg and unit inertia.
+
+    The text is unchanged when the URDF already says so (the PUMA's)."""
+    robot = as_robot(robot)
+    root = ET.fromstring(robot.urdf_text)
+    index = {name: i for i, name in enumerate(robot.joint_names)}
+    changed = False
+    for joint in root.findall("joint"):
+        i = index.get(joint.get("name"))
+        if i is None:
+            continue
+        limit = joint.find("limit")
+        if limit is None:
+            limit = ET.SubElement(joint, "limit", effort=repr(float(robot.tau_max[i])),
+                                  velocity=repr(float(robot.v_max[i])))
+            changed = True
+        if joint.get("type") == "continuous":
+            joint.set("type", "revolute")
+            changed = True
+        for attr, value in (("lower", float(robot.q_min[i])), ("upper", float(robot.q_max[i]))):
+            given = limit.get(attr)
+            if given is None or float(given) != value:
+                limit.set(attr, repr(value))
+                changed = True
+        for dyn in joint.findall("dynamics"):
+            for attr in ("damping", "friction"):
+                if float(dyn.get(attr, "0")) != 0.0:
+                    dyn.set(attr, "0.0")
+                    changed = True
+    for link in root.findall("link"):
+        if link.find("inertial") is None:
+            inertial = ET.Element("inertial")
+            ET.SubElement(inertial, "mass", value="0.0")
+            ET.SubElement(inertial, "inertia", ixx="0.0", ixy="0.0", ixz="0.0", iyy="0.0", iyz="0.0", izz="0.0")
+            link.insert(0, inertial)
+            changed = True
+    return ET.tostring(root, encoding="unicode") if changed else robot.urdf_text
+
+
+def urdf_with_payload(urdf: str, mass: float, com, inertia, parent: str) -> str:
     """``urdf`` with a rigid payload (``mass`` kg, COM ``com`` in ``parent``, principal
-    moments ``inertia`` about the COM along ``parent``'s axes) fixed to ``parent``."""
+    moments ``inertia`` about the COM along ``parent``'s axes) fixed to the link ``parent``
+    (the plant uses the robot's ``tip_link``)."""
     c = " ".join(repr(float(x)) for x in com)
     ixx, iyy, izz = (repr(float(x)) for x in inertia)
     extra = (
@@ -214,6 +301,19 @@ def urdf_with_payload(urdf: str, mass: float, com, inertia, parent: str = "flang
     if not sep:
         raise ValueError("URDF has no </robot>")
     return head + extra + sep + tail
+
+
+def gear_ratios(robot, default: float) -> np.ndarray:
+    """Motor-to-joint ratio per joint, for the encoder resolution: the robot's gear ratios
+    when its data has them (the PUMA table's ``G``), else ``default`` for every joint."""
+    robot = as_robot(robot)
+    given = getattr(robot.table, "G", None) if robot.table is not None else None
+    if given is None:
+        return np.full(robot.n, float(default))
+    g = np.asarray(given, dtype=float)
+    if g.shape != (robot.n,) or not np.all(np.isfinite(g) & (g != 0)):
+        raise ValueError(f"{robot.source}: the gear ratios G must be {robot.n} finite non-zero numbers, got {given!r}")
+    return g
 
 
 # ----------------------------------------------------------------------------- plant
@@ -238,52 +338,57 @@ class PlantState(NamedTuple):
 
 
 class Plant:
-    """PyBullet PUMA 560 with the actuator effects of one ``sim.yaml`` profile.
+    """PyBullet model of one robot with the actuator effects of one ``sim.yaml`` profile.
 
-    ``Plant(table, urdf_path, config, dt=1e-3, gui=False)``: ``table`` the
-    ``PumaTable`` (armature, friction, tau_max, joint names), ``urdf_path`` the
-    URDF PyBullet and Pinocchio load (``default_urdf_path()``), ``config`` a dict
-    from ``load_sim_config`` (``None``: the file's default profile). Starts at
-    ``q = 0``, at rest, ``t = 0``. Bad input raises ``ValueError``.
+    ``Plant(robot, config=None, dt=1e-3, gui=False)``: ``robot`` a
+    :class:`~puma_description.robot.Robot` (or a robot name / robot file path, loaded
+    with ``load_robot``): joint names, limits, actuators and the URDF PyBullet and
+    Pinocchio load; ``config`` a dict from ``load_sim_config`` (``None``: the file's
+    default profile). Starts at :func:`default_positions` (the PUMA: ``q = 0``), at
+    rest, ``t = 0``. Bad input raises ``ValueError``.
     """
 
-    def __init__(self, table, urdf_path=None, config: dict | None = None, dt: float = 1e-3,
-                 gui: bool = False):
+    def __init__(self, robot, config: dict | None = None, dt: float = 1e-3, gui: bool = False):
+        robot = as_robot(robot)
+        if isinstance(config, (str, os.PathLike)):
+            raise TypeError("Plant(robot, config, dt, gui): config is a dict from load_sim_config, not a "
+                            f"path ({config!r}); the URDF is the robot's (robot.urdf_text)")
         cfg = validate_sim_config(copy.deepcopy(config if config is not None else load_sim_config()))
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
+        self.robot = robot
         self.config = cfg
         self.profile = cfg["profile"]
         self.dt = float(dt)
-        self.joint_names = tuple(table.joint_names)
+        self.joint_names = tuple(robot.joint_names)
         self.n = n = len(self.joint_names)
         self._client = None
 
-        urdf_path = pathlib.Path(urdf_path) if urdf_path else default_urdf_path()
-        text = urdf_path.read_text()
+        text = plant_urdf(robot)
         pay = cfg["payload"]
         if pay["mass"] > 0:
-            text = urdf_with_payload(text, pay["mass"], pay["com"], pay["inertia"])
+            text = urdf_with_payload(text, pay["mass"], pay["com"], pay["inertia"], parent=robot.tip_link)
 
         # Pinocchio copy of exactly what PyBullet integrates (payload included).
         self.model = pin.buildModelFromXML(text)
         self.model.gravity = pin.Motion(np.asarray(cfg["gravity"], dtype=float), np.zeros(3))
         names = tuple(self.model.names[1:])
         if names != self.joint_names or self.model.nq != n or self.model.nv != n:
-            raise ValueError(f"{urdf_path}: joints {names} do not match the table's {self.joint_names}")
+            raise ValueError(f"{robot.source}: Pinocchio reads the URDF's joints as {names} "
+                             f"(nq {self.model.nq}), the robot file's chain is {self.joint_names}")
         self._data = self.model.createData()
         self._model_ia = self.model.copy()
-        self._armature = np.asarray(table.armature, float) if cfg["armature"] else np.zeros(n)
+        self._armature = np.asarray(robot.armature, float) if cfg["armature"] else np.zeros(n)
         self._model_ia.armature = self._armature.copy()
         self._data_ia = self._model_ia.createData()
-        self.q_min = self.model.lowerPositionLimit.copy()
+        self.q_min = self.model.lowerPositionLimit.copy()   # = robot.q_min (plant_urdf wrote them)
         self.q_max = self.model.upperPositionLimit.copy()
-        self.tau_max = np.asarray(table.tau_max, float).copy()
+        self.tau_max = np.asarray(robot.tau_max, float).copy()
 
         fr = cfg["friction"]
-        self._viscous = np.asarray(table.viscous, float) if fr["viscous"] else np.zeros(n)
-        self._coulomb_pos = np.asarray(table.coulomb_pos, float) if fr["coulomb"] else np.zeros(n)
-        self._coulomb_neg = np.asarray(table.coulomb_neg, float) if fr["coulomb"] else np.zeros(n)
+        self._viscous = np.asarray(robot.viscous, float) if fr["viscous"] else np.zeros(n)
+        self._coulomb_pos = np.asarray(robot.coulomb_pos, float) if fr["coulomb"] else np.zeros(n)
+        self._coulomb_neg = np.asarray(robot.coulomb_neg, float) if fr["coulomb"] else np.zeros(n)
         self._width = float(fr["coulomb_tanh_width"])
         self._has_friction = bool(fr["viscous"] or fr["coulomb"])
         self._friction_law = FrictionLaw(self._viscous, self._coulomb_pos, self._coulomb_neg, self._width)
@@ -295,17 +400,18 @@ class Plant:
         self._delay = int(cfg["command_delay_steps"])
         enc = cfg["encoder"]
         self._encoder = bool(enc["enabled"])
-        self.encoder_resolution = (2.0 * math.pi / (enc["lines"] * enc["quadrature"] * np.abs(np.asarray(table.G, float)))
+        self.gear_ratio = gear_ratios(robot, enc["default_gear_ratio"])
+        self.encoder_resolution = (2.0 * math.pi / (enc["lines"] * enc["quadrature"] * np.abs(self.gear_ratio))
                                    if self._encoder else np.zeros(n))
         self._velocity_difference = self._encoder and enc["velocity"] == "difference"
         self._limit_tol = float(cfg["limit_tolerance"])
-        # per-tick constants (the hot path works on 6-element arrays: numpy's per-call cost dominates)
+        # per-tick constants (the hot path works on n-element arrays: numpy's per-call cost dominates)
         self._neg_tau_max = -self.tau_max
         self._armature_on = bool(cfg["armature"])
         self._lag_gains = np.full(n, self._lag_gain)  # array * array: cheaper than scalar * array
         self._limit_lo = self.q_min + self._limit_tol
         self._limit_hi = self.q_max - self._limit_tol
-        # the same as lists: the usual step is checked with builtins (cheaper than numpy on 6 values)
+        # the same as lists: the usual step is checked with builtins (cheaper than numpy on a few values)
         self._tau_max_list = self.tau_max.tolist()
         self._limit_lo_list, self._limit_hi_list = self._limit_lo.tolist(), self._limit_hi.tolist()
 
@@ -316,14 +422,16 @@ class Plant:
         cid = self._client
         pb.setGravity(*[float(g) for g in cfg["gravity"]], physicsClientId=cid)
         pb.setTimeStep(self.dt, physicsClientId=cid)
-        flags = pb.URDF_USE_INERTIA_FROM_FILE
-        if pay["mass"] > 0:
-            with tempfile.TemporaryDirectory(prefix="puma_sim_") as tmp:
-                path = pathlib.Path(tmp) / "puma560_payload.urdf"
-                path.write_text(text)
-                self._body = pb.loadURDF(str(path), useFixedBase=True, flags=flags, physicsClientId=cid)
-        else:
-            self._body = pb.loadURDF(str(urdf_path), useFixedBase=True, flags=flags, physicsClientId=cid)
+        # DIRECT: no renderer, so the visual meshes need not be read (the collision shapes still are)
+        flags = pb.URDF_USE_INERTIA_FROM_FILE | (0 if gui else pb.URDF_IGNORE_VISUAL_SHAPES)
+        # PyBullet loads files only: the text in a private temporary directory, removed at once
+        # (the URDF's mesh paths are absolute, so nothing is looked up next to it)
+        with tempfile.TemporaryDirectory(prefix="puma_sim_") as tmp:
+            path = pathlib.Path(tmp) / f"{robot.name}.urdf"
+            path.write_text(text)
+            self._body = pb.loadURDF(str(path), useFixedBase=True, flags=flags, physicsClientId=cid)
+        if self._body < 0:
+            raise ValueError(f"{robot.source}: PyBullet could not load the robot's URDF")
         by_name = {}
         for j in range(pb.getNumJoints(self._body, physicsClientId=cid)):
             info = pb.getJointInfo(self._body, j, physicsClientId=cid)
@@ -331,7 +439,7 @@ class Plant:
         try:
             self._idx = [by_name[name] for name in self.joint_names]
         except KeyError as e:
-            raise ValueError(f"{urdf_path}: PyBullet found no joint {e}") from None
+            raise ValueError(f"{robot.source}: PyBullet found no joint {e} in the robot's URDF") from None
         for link in range(-1, pb.getNumJoints(self._body, physicsClientId=cid)):
             pb.changeDynamics(self._body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
                               maxJointVelocity=float(cfg["max_joint_velocity"]), physicsClientId=cid)
@@ -340,7 +448,7 @@ class Plant:
 
         self._t0 = 0.0
         self._k = 0
-        self.reset(np.zeros(n))
+        self.reset(default_positions(robot))
 
     # ------------------------------------------------------------------ helpers
 
@@ -356,7 +464,7 @@ class Plant:
             raise ValueError(
                 f"friction is too stiff for dt = {self.dt} s on {self.joint_names[j]}: "
                 f"dt * d(friction)/d(qd) / inertia = {ratio[j]:.3g} >= 2 (unstable). Enable the armature "
-                "(the wrist links alone are ~1e-3 kg m^2), widen coulomb_tanh_width or shorten dt")
+                "(light distal links alone may weigh ~1e-3 kg m^2), widen coulomb_tanh_width or shorten dt")
 
     def vector(self, what: str, value, default=None) -> np.ndarray:
         """``value`` as one finite number per joint, else ValueError saying what is wrong."""

@@ -304,7 +304,7 @@ class SimStepper:
         self.stamp_ns += self.dt_ns
         self.counters.steps += 1
         hit = state.limit_hit
-        if any(hit.tolist()) or any(self._at_limit.tolist()):  # builtins: cheaper than ndarray.any on 6
+        if any(hit.tolist()) or any(self._at_limit.tolist()):  # builtins: cheaper than ndarray.any on a few values
             new = hit & ~self._at_limit
             if new.any():
                 self.counters.limit_hits += int(new.sum())

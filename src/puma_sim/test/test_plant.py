@@ -5,12 +5,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from puma_description import load_table
-from puma_description import urdf_path
+from puma_description.robot import load_robot
 from puma_sim.plant import Plant, PlantState, load_sim_config, urdf_with_payload
 
-TABLE = load_table()
-URDF = urdf_path()
+ROBOT = load_robot("puma560")
+TABLE = ROBOT.table  # the PUMA's own numbers (G, ...), as the tests' oracle
+URDF = ROBOT.urdf_path
 DT = 1e-3
 Q0 = np.array([0.3, 0.6, -0.9, 0.4, 0.5, -0.2])
 
@@ -39,7 +39,7 @@ def make_plant():
     plants = []
 
     def make(cfg, **kw):
-        p = Plant(TABLE, URDF, cfg, dt=DT, **kw)
+        p = Plant(ROBOT, cfg, dt=DT, **kw)
         plants.append(p)
         return p
 
@@ -97,19 +97,19 @@ def test_bad_config_is_refused(tmp_path):
     cfg = load_sim_config(profile="ideal")
     cfg["frictoin"] = cfg.pop("friction")
     with pytest.raises(ValueError, match="frictoin"):
-        Plant(TABLE, URDF, cfg)
+        Plant(ROBOT, cfg)
     cfg = load_sim_config(profile="realistic")
     cfg["encoder"]["velocity"] = "guess"
     with pytest.raises(ValueError, match="velocity"):
-        Plant(TABLE, URDF, cfg)
+        Plant(ROBOT, cfg)
     with pytest.raises(ValueError, match="dt"):
-        Plant(TABLE, URDF, load_sim_config(profile="ideal"), dt=0.0)
+        Plant(ROBOT, load_sim_config(profile="ideal"), dt=0.0)
 
 
 def test_friction_without_armature_is_refused():
     """The trap: wrist links alone are ~1e-3 kg m^2; friction on them diverges at 1 kHz."""
     with pytest.raises(ValueError, match="too stiff"):
-        Plant(TABLE, URDF, config("realistic", armature=False))
+        Plant(ROBOT, config("realistic", armature=False))
 
 
 # ---------------------------------------------------------------- API basics
@@ -348,7 +348,7 @@ def test_payload_at_the_flange(make_plant):
     for _ in range(500):
         s = p.step(g_plant)
     assert np.abs(s.q - q).max() < 1e-6
-    assert "payload" in urdf_with_payload(URDF.read_text(), 1.0, [0, 0, 0], [0, 0, 0])
+    assert "payload" in urdf_with_payload(URDF.read_text(), 1.0, [0, 0, 0], [0, 0, 0], ROBOT.tip_link)
 
 
 # ---------------------------------------------------------------- limits, brake, determinism

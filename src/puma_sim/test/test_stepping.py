@@ -6,14 +6,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from puma_description import load_table
-from puma_description import urdf_path
+from puma_description.robot import load_robot
 from puma_sim.plant import Plant, load_sim_config
 from puma_sim.stepping import (ERROR, OK, WARN, CommandError, CommandValidator, SimStepper, Throttle,
                                dt_to_ns, ns_to_stamp, stamp_to_ns)
 
-TABLE = load_table()
-URDF = urdf_path()
+ROBOT = load_robot("puma560")
+TABLE = ROBOT.table  # the PUMA's own numbers (G, ...), as the tests' oracle
+URDF = ROBOT.urdf_path
 NAMES = list(TABLE.joint_names)
 Q0 = np.array([0.1, 0.6, -0.9, 0.2, 0.5, -0.3])
 MS = 1_000_000  # dt = 1 ms in ns
@@ -36,7 +36,7 @@ def make():
 
     def _make(mode="lockstep", profile="ideal", q0=Q0, as_commander=CTRL, **kw):
         """A stepper; ``as_commander``: the id its ``command`` calls carry by default."""
-        plant = Plant(TABLE, URDF, load_sim_config(profile=profile), dt=1e-3)
+        plant = Plant(ROBOT, load_sim_config(profile=profile), dt=1e-3)
         plants.append(plant)
         plant.reset(q0)
         logs = []
