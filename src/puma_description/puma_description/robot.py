@@ -254,7 +254,10 @@ def resolve_uri(uri: str, base_dir: pathlib.Path) -> pathlib.Path:
 
 # ---------------------------------------------------------------------------------- URDF
 def _floats(text, n, what):
-    vals = [float(x) for x in (text or "").split()] if text else [0.0] * n
+    try:
+        vals = [float(x) for x in (text or "").split()] if text else [0.0] * n
+    except ValueError:  # a word where a number belongs: reported below with what it is
+        vals = []
     if len(vals) != n or not all(math.isfinite(v) for v in vals):
         raise ValueError(f"{what} must be {n} finite numbers, got {text!r}")
     return np.array(vals)
@@ -347,7 +350,10 @@ def _urdf_limits(j):
     for attr, key in (("lower", "min_position"), ("upper", "max_position"), ("velocity", "max_velocity"),
                       ("effort", "max_effort")):
         if lim.get(attr) is not None:
-            out[key] = float(lim.get(attr))
+            try:
+                out[key] = float(lim.get(attr))
+            except ValueError:  # a word: _limits refuses it with the joint and the key
+                out[key] = lim.get(attr)
     if j["type"] == "continuous":
         out.pop("min_position", None)
         out.pop("max_position", None)
@@ -520,6 +526,16 @@ def load_robot(name_or_path: str | os.PathLike | None = None) -> Robot:
         raise RobotFileError(f"{where}: ik puma560 (the closed form) needs the PUMA table: add table: <file>")
     lims, sources = _limits(chain, raw.get("joint_limits"), table_lim, where)
     act = _actuators(chain, raw.get("actuators"), table_act, where)
+    for i, j in enumerate(chain):
+        if j["type"] == "continuous":
+            # Pinocchio models a continuous joint with (cos, sin), nq != n: in the robot's URDF it is
+            # the revolute joint with the robot file's limits that the suite plans it as.
+            j["element"].set("type", "revolute")
+            lim = j["element"].find("limit")
+            if lim is None:
+                lim = ET.SubElement(j["element"], "limit")
+            for attr, key in (("lower", "q_min"), ("upper", "q_max"), ("velocity", "v_max"), ("effort", "tau_max")):
+                lim.set(attr, repr(float(lims[key][i])))
     demo = raw.get("demo") or {}
     if not isinstance(demo, dict) or any(k not in DEMO_KEYS for k in demo):
         raise RobotFileError(f"{where}: demo is a mapping of {', '.join(DEMO_KEYS)}")
