@@ -303,12 +303,14 @@ class ContinuationPath(CartesianPath):
         return self._kin.fkine(q)
 
 
-def nearest_solution(robot, T, q_near, max_iter: int = 200):
-    """The IK of ``T`` reached by damped least squares from ``q_near`` (the fallback when the
-    straight tool path from ``q_near`` is blocked); ``(q, error)``."""
+def nearest_solution(robot, T, q_near, max_iter: int = 300):
+    """The IK of ``T`` reached from ``q_near`` by Levenberg-Marquardt with Sugihara's damping
+    (``lambda = |e|^2 / 2 + LM_DAMPING``: large far from the pose, vanishing at it, so the last
+    steps are Newton's), each step kept inside the joint limits: the fallback when the straight
+    tool path from ``q_near`` is blocked. ``(q, error)``."""
     k = robot.kinematics
-    q = np.asarray(q_near, dtype=float).copy()
-    lam = 1e-3
+    q = np.clip(np.asarray(q_near, dtype=float), robot.q_min, robot.q_max)
+    n = q.size
     err = np.inf
     for _ in range(max_iter):
         T_q, J = k.fk_jacobian_one(q)
@@ -316,12 +318,13 @@ def nearest_solution(robot, T, q_near, max_iter: int = 200):
         err = float(np.abs(e).max())
         if err <= NEWTON_TOL:
             break
-        dq = J.T @ np.linalg.solve(J @ J.T + lam * np.eye(6), e)
-        step = np.abs(dq).max()
-        if step > 0.2:
-            dq *= 0.2 / step
+        lam = 0.5 * float(e @ e) + LM_DAMPING
+        dq = np.linalg.solve(J.T @ J + lam * np.eye(n), J.T @ e)
         q = np.clip(q + dq, robot.q_min, robot.q_max)
     return q, err
+
+
+LM_DAMPING = 1e-9
 
 
 def ikine(robot, T, q_near, configuration=None):
