@@ -73,7 +73,8 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--kinds", default=",".join(("minmax_jerk", "min_energy", "cartesian_triangular",
                                                  "cartesian_constant_velocity")),
                    help="comma-separated kinds (default: all four)")
-    r.add_argument("--duration", type=float, default=1.8, help="T (s) of every motion (default 1.8, the paper's)")
+    r.add_argument("--duration", type=float, default=None,
+                   help="T (s) of every motion (default: the robot file's demo duration; the PUMA's is the paper's 1.8)")
     r.add_argument("--plant", default="realistic", help="ideal | realistic (default realistic)")
     r.add_argument("--out", default="results", help="output directory (default results/)")
     r.add_argument("--dt", type=float, default=0.001, help="trajectory sample period (s)")

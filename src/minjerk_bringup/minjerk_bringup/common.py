@@ -9,9 +9,17 @@ import numpy as np
 
 VECTOR_OPTIONS = ("--start-joints", "--goal-joints", "--goal-p", "--goal-n", "--goal-o", "--goal-a")
 
-# The paper's Section 6 move (wrist-centre positions, orientation held).
-PAPER_START = dict(p=(0.0, 0.4, 0.2), n=(0.0, 0.0, -1.0), o=(-1.0, 0.0, 0.0), a=(0.0, 1.0, 0.0))
-PAPER_GOAL = dict(p=(0.4, 0.4, -0.2), n=(0.0, 0.0, -1.0), o=(-1.0, 0.0, 0.0), a=(0.0, 1.0, 0.0))
+
+
+def __getattr__(name):
+    # The paper's Section 6 move (wrist-centre positions, orientation held) is the PUMA robot
+    # file's demo: PAPER_START / PAPER_GOAL read it there, {p, n, o, a} each.
+    if name in ("PAPER_START", "PAPER_GOAL"):
+        from puma_description.robot import load_robot
+
+        d = load_robot("puma560").demo["start_pose" if name == "PAPER_START" else "goal_pose"]
+        return {k: tuple(float(x) for x in d[k]) for k in "pnoa"}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def config_dir() -> pathlib.Path:

@@ -40,8 +40,7 @@ CHECKS = ("position", "velocity", "acceleration", "jerk", "effort")
 
 #: controller parameters that are not in config/controller.yaml fall back to the node's
 #: schema defaults; these are the ones whose default is "not set"
-_UNSET_DEFAULTS = {"kp": None, "kv": None, "ki": None, "path_velocity_tolerance": None,
-                   "joint_names": None, "urdf_path": None}
+_UNSET_DEFAULTS = {"kp": None, "kv": None, "ki": None, "path_velocity_tolerance": None}
 
 
 def _ros_parameters(name: str, node: str) -> dict:
@@ -133,39 +132,39 @@ class ClosedLoop:
     parameter overrides over config/controller.yaml.
     """
 
-    def __init__(self, plant: str | None = None, controller: dict | None = None, table=None):
+    def __init__(self, plant: str | None = None, controller: dict | None = None, table=None, robot=None):
         from ct_pid_controller.feasibility import model_dynamics
         from ct_pid_controller.law import Controller, Friction, make_gains
         from ct_pid_controller.model import build_model
         from ct_pid_controller.supervisor import Supervisor
-        from puma_description import load_table, urdf_path
-        from puma_sim.plant import Plant, load_sim_config
+        from puma_description.robot import load_robot
+        from puma_sim.plant import Plant, default_positions, load_sim_config
         from puma_sim.stepping import SimStepper
 
         self.sim_params = sp = sim_parameters(plant)
         self.params = p = controller_parameters(controller)
-        self.table = t = table if table is not None else load_table(sp.get("table_path"))
+        # one robot for the plant and the controller, as the bringup gives every node the same file
+        robot = robot if robot is not None else table
+        self.table = t = load_robot(robot if robot is not None else sp.get("robot"))
+        self.robot = t
         self.n = t.n
         self.joint_names = list(t.joint_names)
-        if p["joint_names"] and list(p["joint_names"]) != self.joint_names:
-            raise ValueError("the engine runs the controller in the table's joint order; joint_names "
-                             f"{p['joint_names']} differs from {self.joint_names}")
         self.plant_config = load_sim_config(sp.get("sim_config"), sp["profile"])
-        self.plant = Plant(t, sp.get("urdf_path") or str(urdf_path()), self.plant_config, dt=sp["dt"])
-        self.plant.reset(list(sp["initial_positions"]))
+        self.plant = Plant(t, self.plant_config, dt=sp["dt"])
+        q0 = sp.get("initial_positions")
+        self.plant.reset(list(q0) if q0 is not None and robot is None else default_positions(t))
         self.stepper = SimStepper(self.plant, "lockstep", command_timeout=sp["command_timeout"],
                                   command_max_age=sp["command_max_age"],
                                   watchdog_timeout=sp["lockstep_watchdog_timeout"],
                                   throttle_period=sp["log_throttle_period"], clock=lambda: 0.0)
-        urdf = p["urdf_path"] or str(urdf_path())
         kw = dict(payload_mass=p["payload_mass"], payload_com=list(p["payload_com"]), mass_scale=p["mass_scale"],
                   armature=p["armature_compensation"])
-        model, data = build_model(urdf, t, **kw)
-        self.friction = Friction.from_table(t, p["friction_velocity_epsilon"]) if p["friction_compensation"] else None
+        model, data = build_model(t, **kw)
+        self.friction = Friction.from_robot(t, p["friction_velocity_epsilon"]) if p["friction_compensation"] else None
         self.controller = Controller(model, data, make_gains(p["natural_frequency"], self.n, p["kp"], p["kv"], p["ki"]),
                                      t.tau_max, integral_limit=p["integral_limit"], friction=self.friction,
                                      max_dt=2.0 / p["rate"])
-        cm, cd = build_model(urdf, t, **kw)
+        cm, cd = build_model(t, **kw)
         self.dynamics = model_dynamics(cm, cd, self.friction)
         self.supervisor = Supervisor(self.controller, self._config())
         self.ticks = 0
@@ -306,7 +305,7 @@ def _settings(loop: ClosedLoop, args, start_delay_ns: int) -> dict:
 
 def run_experiment(kinds, duration: float = 1.8, plant: str | None = "realistic", dt: float = 0.001,
                    hold: float = 0.5, start_delay_ns: int | None = None, overrides: dict | None = None,
-                   log=None) -> dict:
+                   log=None, robot=None) -> dict:
     """The paper's Section 6 experiment in-process: for each kind, reset to the start pose,
     plan it with the planner core, execute it as reproduce does, and compute reproduce's
     metrics. Returns ``{"kinds": {kind: metrics}, "plans": {kind: MotionPlan},
@@ -317,11 +316,12 @@ def run_experiment(kinds, duration: float = 1.8, plant: str | None = "realistic"
     from . import reproduce as R
 
     log = log or (lambda *_: None)
-    args = SimpleNamespace(duration=duration, dt=dt, hold=hold, plant=plant)
+    args = SimpleNamespace(duration=duration, dt=dt, hold=hold, plant=plant,
+                           robot=getattr(robot, "spec", robot) or "puma560")
     start_delay_ns = R.START_DELAY_NS if start_delay_ns is None else int(start_delay_ns)
     overrides = R.BASELINE_OVERRIDES if overrides is None else overrides
     t0 = time.perf_counter()
-    loop = ClosedLoop(plant)
+    loop = ClosedLoop(plant, robot=robot)
     q0 = R.start_joints(loop.table)
     # start-up: the controller takes the sim's first state and holds it (as after bringup)
     loop.run_until(loop.stepper.stamp_ns + 10 * loop.stepper.dt_ns)

@@ -31,7 +31,6 @@ import time
 
 import numpy as np
 
-from .common import PAPER_GOAL, PAPER_START
 
 KINDS = ("minmax_jerk", "min_energy", "cartesian_triangular", "cartesian_constant_velocity")
 LABELS = {
@@ -41,8 +40,6 @@ LABELS = {
     "cartesian_constant_velocity": "simple cartesian straight line (constant velocity)",
 }
 STYLES = {"minmax_jerk": "-", "min_energy": "--", "cartesian_triangular": "-.", "cartesian_constant_velocity": ":"}
-# The one right-arm configuration whose whole Section 6 line is within the joint limits.
-CONFIGURATION = "right up flip"
 JOINT = 1  # joint 2, the paper's representative joint
 # Fraction of T at each end that counts as "the start" and "the end" of a motion.
 END_WINDOW = 0.2
@@ -67,12 +64,30 @@ class Interrupted(Exception):
     """SIGINT/SIGTERM arrived; the run stops between two ticks."""
 
 
-def start_joints(table):
-    from minjerk_planner import kinematics
+def __getattr__(name):
+    # The PUMA's Section 6 configuration ("right up flip": the one right-arm configuration whose
+    # whole line is within the joint limits) lives in its robot file's demo.
+    if name == "CONFIGURATION":
+        return demo(None).configuration
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-    T = kinematics.pose_from_pnoa(*(PAPER_START[k] for k in "pnoa"))
-    q, _ = kinematics.ikine(T, table, configuration=CONFIGURATION)
-    return q
+
+def _robot(table):
+    from puma_description.robot import load_robot
+
+    # a robot file's demo, or (a bare PUMA table, as the benches pass it) the PUMA's
+    return table if getattr(table, "demo", None) else load_robot("puma560")
+
+
+def demo(table):
+    """The robot's demo move (minjerk_planner.ik.demo_move): the PUMA's is the paper's Section 6."""
+    from minjerk_planner.ik import demo_move
+
+    return demo_move(_robot(table))
+
+
+def start_joints(table):
+    return demo(table).start_joints
 
 
 class Session:
@@ -318,9 +333,9 @@ def run_kind(s: Session, kind, q0, args, bringup, log, planned=None):
     response-like plan, the result's MotionSummary, its error window and the end time."""
     from minjerk_common.stamps import set_ns
     from minjerk_planner.node import to_joint_trajectory
-    from puma_description import load_table
 
     from . import actions
+    from .common import load_robot_arg
 
     overrides = BASELINE_OVERRIDES.get(kind, {})
     # Set before the reset: parameter calls take wall time while the loop runs, and the
@@ -329,7 +344,7 @@ def run_kind(s: Session, kind, q0, args, bringup, log, planned=None):
     for n, v in overrides.items():
         s.set_parameters(n, v, bringup)
     if planned is None:
-        planned = plan_kind(kind, q0, args, load_table())
+        planned = plan_kind(kind, q0, args, load_robot_arg(args))
     traj = to_joint_trajectory(planned, planned.joint_names)
     try:
         for attempt in range(1, START_ATTEMPTS + 1):
@@ -377,9 +392,10 @@ def reset_stamp_ns(message: str) -> int:
 def plan_kind(kind, q0, args, table):
     from minjerk_planner.planning import MotionRequest, plan
 
-    return plan(MotionRequest(start_joints=q0, kind=kind, sample_period=args.dt,
-                              goal_pose=tuple(PAPER_GOAL[k] for k in "pnoa"), duration=args.duration,
-                              configuration=CONFIGURATION), table)
+    d = demo(table)
+    return plan(MotionRequest(start_joints=q0, kind=kind, sample_period=args.dt, goal_pose=d.goal_pose,
+                              goal_joints=d.goal_joints, duration=args.duration or d.duration,
+                              configuration=d.configuration), _robot(table))
 
 
 def metrics(kind, planned, summary, window, args):
@@ -575,12 +591,24 @@ def settings(args, parameters: dict) -> dict:
     """The run's settings; ``parameters``: what each node reported it runs with."""
     from puma_sim.plant import load_sim_config
 
+    from .common import load_robot_arg
+
+    robot = load_robot_arg(args)
+    d = demo(robot)
+    pnoa = lambda v: None if v is None else dict(zip("pnoa", (np.asarray(x).tolist() for x in v)))  # noqa: E731
+
     profile = parameters.get("puma_sim", {}).get("profile", args.plant)
     engine = "in-process" if getattr(args, "in_process", False) else "ros graph"
     return {"plant": load_sim_config(profile=profile), "parameters": parameters, "mode": "lockstep",
-            "engine": engine, "sample_period": args.dt, "hold": args.hold, "configuration": CONFIGURATION,
+            "engine": engine, "sample_period": args.dt, "hold": args.hold, "configuration": d.configuration,
             "start_delay_s": START_DELAY_NS * 1e-9, "start_stamp": "the reset state's stamp + start_delay_s",
-            "start": PAPER_START, "goal": PAPER_GOAL}
+            "robot": {"name": robot.name, "file": robot.source, "joints": list(robot.joint_names), "ik": robot.ik},
+            "start": pnoa(d.start_pose), "start_joints": d.start_joints.tolist(), "goal": pnoa(d.goal_pose),
+            "goal_joints": None if d.goal_joints is None else d.goal_joints.tolist()}
+
+
+def _move_name(robot) -> str:
+    return "Section 6 move" if robot.name == "puma560" else f"{robot.name}'s demo move"
 
 
 def _checked_args(args):
@@ -612,10 +640,15 @@ def run_in_process(args) -> int:
     def log(msg=""):
         print(msg, flush=True)
 
-    log(f"minjerk reproduce --in-process: Section 6 move, T = {args.duration} s, plant {args.plant}, lockstep, "
-        f"out {out}/")
+    from .common import load_robot_arg
+
+    robot = load_robot_arg(args)
+    args.duration = args.duration or demo(robot).duration
+    log(f"minjerk reproduce --in-process: robot {robot.describe()}")
+    log(f"minjerk reproduce --in-process: {_move_name(robot)}, T = {args.duration} s, plant {args.plant}, "
+        f"lockstep, out {out}/")
     try:
-        r = run_experiment(kinds, args.duration, args.plant, args.dt, args.hold, log=log)
+        r = run_experiment(kinds, args.duration, args.plant, args.dt, args.hold, log=log, robot=robot)
     except KeyboardInterrupt:
         log("minjerk reproduce --in-process: interrupted; nothing written")
         return 130
@@ -638,9 +671,9 @@ def run(args) -> int:
     if getattr(args, "in_process", False):
         return run_in_process(args)
     from minjerk_common.spin import install_stop
-    from puma_description import load_table
 
     from .bringup import Bringup
+    from .common import load_robot_arg
     from .recording import McapRecorder
 
     checked = _checked_args(args)
@@ -656,13 +689,17 @@ def run(args) -> int:
     def log(msg=""):
         print(msg, flush=True)
 
-    table = load_table()
-    q0 = start_joints(table)
-    log(f"minjerk reproduce: Section 6 move, T = {args.duration} s, plant {args.plant}, lockstep, "
+    table = load_robot_arg(args)
+    d = demo(table)
+    q0 = d.start_joints
+    args.duration = args.duration or d.duration
+    log(f"minjerk reproduce: robot {table.describe()}")
+    log(f"minjerk reproduce: {_move_name(table)}, T = {args.duration} s, plant {args.plant}, lockstep, "
         f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}, out {out}/")
-    log(f"start joints ({CONFIGURATION}): " + ", ".join(f"{np.rad2deg(x):.2f}" for x in q0) + " deg")
+    conf = f" ({d.configuration})" if d.configuration else ""
+    log(f"start joints{conf}: " + ", ".join(f"{np.rad2deg(x):.2f}" for x in q0) + " deg")
     recorder = McapRecorder(out / "recording.mcap")
-    bringup = Bringup(plant=args.plant, mode="lockstep", log_dir=str(out / "logs"), echo=sys.stdout)
+    bringup = Bringup(plant=args.plant, mode="lockstep", log_dir=str(out / "logs"), echo=sys.stdout, robot=table)
     session = None
     results, plans, parameters = {}, {}, {}
     failed, interrupted = None, None

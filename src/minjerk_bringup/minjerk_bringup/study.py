@@ -85,20 +85,20 @@ class Line:
     """The Section 6 line and every kind's trajectories on it."""
 
     def __init__(self, dt: float = 0.001, table=None, n_intervals: int | None = None):
-        from minjerk_planner import kinematics, section5
+        from minjerk_planner import ik, kinematics, section5
         from minjerk_planner.dynamics import build_torque_model
         from minjerk_planner.path import CartesianPath
-        from puma_description import load_table
-
-        from . import reproduce as R
-        from .common import PAPER_GOAL, PAPER_START
+        from puma_description.robot import load_robot
 
         self.dt = float(dt)
-        self.table = table if table is not None else load_table()
-        self.configuration = R.CONFIGURATION
-        self.q0 = R.start_joints(self.table)
-        self.goal_pose = tuple(PAPER_GOAL[k] for k in "pnoa")
-        self.T0 = kinematics.pose_from_pnoa(*(PAPER_START[k] for k in "pnoa"))
+        self.table = table if table is not None else load_robot("puma560")
+        d = ik.demo_move(self.table)
+        if d.goal_pose is None:
+            raise ValueError(f"{self.table.source}: the study needs a demo move with a goal pose (a line)")
+        self.configuration = d.configuration
+        self.q0 = d.start_joints
+        self.goal_pose = d.goal_pose
+        self.T0 = ik.for_robot(self.table).fkine(self.q0)
         self.T1 = kinematics.pose_from_pnoa(*self.goal_pose)
         self.path = CartesianPath(self.T0, self.T1, self.q0, self.table, configuration=self.configuration)
         self.tm = build_torque_model(self.table)
