@@ -16,10 +16,11 @@ Derivatives are analytic: with ``A = J J^T``, ``A y = X'``, differentiating ``g'
 along the path gives ``g''`` from ``J'`` and ``g'''`` from ``J''`` (``puma_description.chain``);
 no difference stencil, so g, g', g'', g''' agree to round-off.
 
-Construction integrates the equation on ``coarse_steps(line)`` RK4 steps (each node corrected;
-their number grows with the line's length and turn, so it is a function of the request),
-then fills the check grid (``path.CHECK_INTERVALS`` + 1 points) and any evaluation point by
-one RK4 step from the nearest node plus the correction, all points at once. It refuses the
+Construction integrates the equation with error control (DOP853; each node corrected), then
+represents the path between the nodes by septic Hermite pieces through (g, g', g'', g''') at
+them; where a piece leaves the line by more than ``HERMITE_TOL`` at its middle, a node is added
+there. The check grid (``path.CHECK_INTERVALS`` + 1 points) and every evaluation read the
+pieces (no IK after construction). It refuses the
 path (IKError, with the path parameter, the joint and the value) where a point leaves the
 joint limits, where the Jacobian's smallest singular value drops below ``SINGULAR_TOL`` (a
 singularity), where a correction does not converge (out of reach) or where a joint jumps
@@ -34,12 +35,20 @@ from puma_description.chain import min_norm_solve, pose_error, pose_error_one
 from . import kinematics as kin
 from .path import CHECK_INTERVALS, CHUNK, MAX_STEP, CartesianPath
 
-# RK4 steps of the continuation: one per STEP_LENGTH of the tool's travel or STEP_ANGLE of its
-# turn, at least MIN_STEPS, at most COARSE_STEPS.
-COARSE_STEPS = 120
-MIN_STEPS = 8
-STEP_LENGTH = 0.005
-STEP_ANGLE = 0.01
+# The continuation's longest step (a fraction of the path); its error control takes shorter ones
+# where the joint image curves. Nodes the interpolant adds are at least 1 / COARSE_STEPS_MAX apart.
+NODE_STEP = 0.125
+COARSE_STEPS_MAX = 4800
+# The interpolant between nodes must reach its pose within this at every interval's middle,
+# else a node is added there (from the integrator's dense output, corrected).
+HERMITE_TOL = 1e-11
+ODE_RTOL = 1e-11
+ODE_ATOL = 1e-12
+# Joint rate (rad per unit of path parameter) beyond which the continuation stops: a singularity.
+RATE_MAX = 1e3
+# How far beyond its limits a joint may wander inside an integrator's stage before the
+# continuation stops (the nodes themselves are checked exactly).
+LIMIT_SLACK = 1e-3
 NEWTON_TOL = 1e-13
 NEWTON_MAX = 12
 # The IK of a pose is converged within this (m and rad), or it is refused.
@@ -48,6 +57,24 @@ CONVERGED = 1e-10
 # point is at a singularity: the joint rates for a bounded tool speed grow as 1 / sigma_min.
 SINGULAR_TOL = 1e-3
 NUMERIC_CONFIGURATIONS = ("", "nearest")
+
+
+def _hermite_inverse():
+    """The 8x8 map from (p, p', p'', p''') at t = 0 and t = 1 to the coefficients of the
+    degree-7 polynomial in t that has them."""
+    M = np.zeros((8, 8))
+    for j in range(4):
+        for i in range(j, 8):
+            fall = float(np.prod(np.arange(i - j + 1, i + 1)))
+            M[4 + j, i] = fall  # the j-th derivative at t = 1
+        M[j, j] = float(np.prod(np.arange(1, j + 1)))  # at t = 0
+    return np.linalg.inv(M)
+
+
+_HERMITE_INV = _hermite_inverse()
+# _FALLING[j, i] = i! / (i - j)! for i >= j (else 0)
+_FALLING = np.array([[float(np.prod(np.arange(i - j + 1, i + 1))) if i >= j else 0.0 for i in range(8)]
+                     for j in range(4)])
 
 
 def parse_configuration(c) -> str:
@@ -62,12 +89,48 @@ def parse_configuration(c) -> str:
     return ""
 
 
+class _Blocked(Exception):
+    def __init__(self, s, q, what):
+        self.s, self.q, self.what = float(s), np.array(q), what
+
+
 class ContinuationPath(CartesianPath):
     """The line's joint image on a numeric-IK robot (module docstring); same protocol as
     :class:`path.CartesianPath` (``pose``, ``__call__(s, order)``, ``derivatives``, ``grid``,
     ``s_grid``, ``check_joints``, ``line_error``)."""
 
-    def __init__(self, T_start, T_goal, q_start, robot, configuration=None, grid=True):
+    _CACHE: "OrderedDict" = None
+    CACHE_SIZE = 8
+
+    @classmethod
+    def _key(cls, T_start, T_goal, q_start, robot):
+        try:
+            arrays = [np.asarray(x, dtype=float) for x in (T_start, T_goal, q_start)]
+        except (TypeError, ValueError):
+            return None
+        return (id(robot),) + tuple(a.tobytes() + str(a.shape).encode() for a in arrays)
+
+    @classmethod
+    def cached(cls, T_start, T_goal, q_start, robot, configuration=None):
+        """The path of this request if one was built (``_ready``: __init__ returns at once), else
+        a new instance for __init__ to build (it files itself in the cache when done)."""
+        from collections import OrderedDict
+
+        if cls._CACHE is None:
+            cls._CACHE = OrderedDict()
+        key = cls._key(T_start, T_goal, q_start, robot)
+        hit = cls._CACHE.get(key) if key is not None else None
+        if hit is not None and hit.robot is robot:
+            cls._CACHE.move_to_end(key)
+            return hit
+        obj = object.__new__(cls)
+        obj._cache_key = key
+        return obj
+
+    def __init__(self, T_start, T_goal, q_start, robot, configuration=None):
+        if getattr(self, "_ready", False):
+            parse_configuration(configuration)
+            return
         parse_configuration(configuration)
         self.table = robot
         self.robot = robot
@@ -92,34 +155,15 @@ class ContinuationPath(CartesianPath):
         self.q_start, self.configuration = q, ""
         self._set_line(T0, T1, n)
         self.twist = np.concatenate([self.p1 - self.p0, self._R0m @ self._w])
-        self._solve_grid(grid)
+        self._solve_grid()
+        self._ready = True
+        key = getattr(self, "_cache_key", None)
+        if key is not None and ContinuationPath._CACHE is not None:
+            ContinuationPath._CACHE[key] = self
+            while len(ContinuationPath._CACHE) > self.CACHE_SIZE:
+                ContinuationPath._CACHE.popitem(last=False)
 
     # ------------------------------------------------------------------ solving
-    def _rate(self, q):
-        return min_norm_solve(self._kin.jacobian(q), np.broadcast_to(self.twist, q.shape[:-1] + (6,)))
-
-    def _rk4(self, q, h):
-        """One RK4 step of the resolved-rate equation from ``q`` by ``h`` (arrays: one h per point)."""
-        h = np.asarray(h, dtype=float)[..., None]
-        k1 = self._rate(q)
-        k2 = self._rate(q + 0.5 * h * k1)
-        k3 = self._rate(q + 0.5 * h * k2)
-        k4 = self._rate(q + h * k3)
-        return q + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-    def _correct(self, q, s):
-        """Newton (least-norm steps) from ``q`` onto ``pose(s)``; returns ``(q, error)``."""
-        Tt = self.pose(s)
-        err = np.full(q.shape[:-1], np.inf)
-        for _ in range(NEWTON_MAX):
-            T, z, p = self._kin.frames(q)
-            e = pose_error(Tt, T)
-            err = np.abs(e).max(axis=-1)
-            if err.max() <= NEWTON_TOL:
-                break
-            q = q + min_norm_solve(self._kin._jacobian(T, z, p), e)
-        return q, err
-
     def _where(self, s):
         p = self.p0 + s * (self.p1 - self.p0)
         return f"sigma = {s:.4f} of the line (p = ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}))"
@@ -149,14 +193,6 @@ class ContinuationPath(CartesianPath):
             f"{robot.joint_names[j]} = {kin.beyond_limit_text(qk[j], robot.q_min[j], robot.q_max[j])}"
             for j in bad))
 
-    def _rk4_one(self, q, h):
-        rate = lambda x: min_norm_solve(self._kin.fk_jacobian_one(x)[1], self.twist)  # noqa: E731
-        k1 = rate(q)
-        k2 = rate(q + 0.5 * h * k1)
-        k3 = rate(q + 0.5 * h * k2)
-        k4 = rate(q + h * k3)
-        return q + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
     def _correct_one(self, q, s):
         Tt = self.pose(s)
         err = np.inf
@@ -169,63 +205,139 @@ class ContinuationPath(CartesianPath):
             q = q + min_norm_solve(J, e)
         return q, err
 
-    def coarse_steps(self) -> int:
-        return int(np.clip(np.ceil(max(self.path_length / STEP_LENGTH, self.rotation_angle / STEP_ANGLE)),
-                           MIN_STEPS, COARSE_STEPS))
+    def _continue(self):
+        """The resolved-rate solution at the nodes of an adaptive 8th-order Runge-Kutta
+        (scipy's DOP853, tolerances ``ODE_RTOL``/``ODE_ATOL``, at most ``NODE_STEP`` apart), each
+        node corrected onto its pose; one configuration at a time through Pinocchio: the one
+        sequential part. For a 6-joint arm each node is the IK of its pose on the start's branch;
+        a redundant arm's null-space motion is the integral, the same to ~1e-13 rad whatever the
+        step cap and tolerances (measured): a function of the request alone."""
+        from scipy.integrate import solve_ivp
+        from scipy.linalg.lapack import dposv
 
-    def _solve_grid(self, grid=True):
-        K = self.coarse_steps()
-        nodes = np.empty((K + 1, self.dof))
-        nodes[0] = q = self.q_start
-        s_nodes = np.arange(K + 1) / K
-        if not self.is_point:
-            # The one sequential part (each node starts the next), one configuration at a time
-            # through Pinocchio; singularities are checked on the whole grid below.
-            for k in range(K):
-                q, err = self._correct_one(self._rk4_one(q, 1.0 / K), s_nodes[k + 1])
-                if not err <= CONVERGED or not self.robot.within_limits(q):
-                    raise self._refuse_at(s_nodes[k + 1:k + 2], q[None], np.atleast_1d(err))
-                nodes[k + 1] = q
+        twist = self.twist
+        fkj = self._kin.fk_jacobian_one
+        robot = self.robot
+        lo, hi = robot.q_min - LIMIT_SLACK, robot.q_max + LIMIT_SLACK
+
+        def rate(s, q):
+            # Stop at once where the line leaves the limits or the rates blow up (a singularity),
+            # rather than let the integrator creep towards it in ever smaller steps.
+            if min((q - lo).min(), (hi - q).min()) < 0.0:
+                raise _Blocked(s, q, "limits")
+            J = fkj(q)[1]
+            y, info = dposv(J @ J.T, twist)[1:]  # (J J^T) y = X' by Cholesky: J has full row rank
+            if info != 0:
+                raise _Blocked(s, q, "rate")
+            v = J.T @ y
+            if not np.abs(v).max() <= RATE_MAX:
+                raise _Blocked(s, q, "rate")
+            return v
+
+        try:
+            sol = solve_ivp(rate, (0.0, 1.0), self.q_start, method="DOP853", rtol=ODE_RTOL, atol=ODE_ATOL,
+                            max_step=NODE_STEP, first_step=NODE_STEP, dense_output=True)
+        except _Blocked as b:
+            if b.what == "limits":
+                raise self._refuse_at(np.array([b.s]), b.q[None]) or kin.IKError(
+                    f"at {self._where(b.s)}: the path leaves the joint limits") from None
+            raise kin.IKError(f"at {self._where(b.s)}: the arm is at a singularity (joint rates above "
+                              f"{RATE_MAX:g} rad per unit of path)") from None
+        if sol.status != 0:
+            raise kin.IKError(f"at {self._where(float(sol.t[-1]))}: the continuation stops ({sol.message}): "
+                              "a singularity")
+        self._dense = sol.sol
+        s_nodes = sol.t.copy()
+        s_nodes[-1] = 1.0
+        nodes = sol.y.T.copy()
+        for k in range(1, len(s_nodes)):
+            q, err = self._correct_one(nodes[k], s_nodes[k])
+            if not err <= CONVERGED or not self.robot.within_limits(q):
+                raise self._refuse_at(s_nodes[k:k + 1], q[None], np.atleast_1d(err))
+            nodes[k] = q
+        return s_nodes, nodes
+
+    def _solve_grid(self):
+        if self.is_point:
+            D = np.zeros((4, 2, self.dof))
+            D[0] = self.q_start
+            self._set_pieces(np.array([0.0, 1.0]), D)
+            self.goal_joints = self.q_start.copy()
         else:
-            nodes[:] = q
-        self._nodes, self._s_nodes = nodes, s_nodes
-        if not grid:  # the goal IK alone: the nodes, checked for singularities
+            s_nodes, nodes = self._continue()
             e = self._refuse_at(s_nodes, nodes)
             if e is not None:
                 raise e
             self.goal_joints = nodes[-1].copy()
-            return
+            D = self._derivatives_at(nodes, 3)
+            h_min = 1.0 / COARSE_STEPS_MAX
+            while True:
+                self._set_pieces(s_nodes, D)
+                # The interpolant's worst point is mid-interval: it must reach its pose there;
+                # where it does not, a node is added in the middle (the others stay as they are,
+                # so the goal is the same whatever the refinement).
+                mid = 0.5 * (s_nodes[1:] + s_nodes[:-1])
+                qm = self._hermite(mid, 0)[0]
+                err = np.abs(pose_error(self.pose(mid), self._kin.fkine(qm))).max(axis=-1)
+                bad = np.flatnonzero(~(err <= HERMITE_TOL))
+                if not bad.size:
+                    e = self._refuse_at(mid, qm)
+                    if e is not None:
+                        raise e
+                    break
+                h = np.diff(s_nodes)
+                if h[bad].min() < 2 * h_min:
+                    k = int(bad[np.argmin(h[bad])])
+                    raise kin.IKError(f"at {self._where(mid[k])}: the joint image curves too fast to follow "
+                                      f"(interpolation error {err[k]:.2g} at a step of {h[k]:.2g}): near a "
+                                      "singularity")
+                new = np.array([self._correct_one(self._dense(mid[k]), mid[k])[0] for k in bad])
+                e = self._refuse_at(mid[bad], new)
+                if e is not None:
+                    raise e
+                s_nodes = np.concatenate([s_nodes, mid[bad]])
+                order = np.argsort(s_nodes, kind="stable")
+                s_nodes = s_nodes[order]
+                D = np.concatenate([D, self._derivatives_at(new, 3)], axis=1)[:, order]
         s = np.arange(CHECK_INTERVALS + 1) / CHECK_INTERVALS
-        q = self._fill(s)
-        e = self._refuse_at(s, q)
-        if e is not None:
-            raise e
+        self.s_grid = s
+        self.grid = self._hermite(s, 3)
+        q = self.grid[0]
+        if not self.robot.within_limits(q).all():
+            raise self._refuse_at(s, q)
         jump = np.abs(np.diff(q, axis=0))
         if jump.size and jump.max() > MAX_STEP:
             j, n = np.unravel_index(np.argmax(jump), jump.shape)
             raise kin.IKError(f"at {self._where(s[j])}: {self.robot.joint_names[n]} jumps "
                               f"{np.rad2deg(jump[j, n]):.1f} deg between neighbouring path points "
                               "(a singularity between them)")
-        self.s_grid = s
-        self.grid = self._derivatives_at(q, 3)
 
-    def _fill(self, s):
-        """Joint angles at ``s`` (N,) in [0, 1]: one RK4 step from the nearest node, corrected."""
-        if self.is_point:
-            return np.broadcast_to(self.q_start, s.shape + (self.dof,)).copy()
-        K = len(self._s_nodes) - 1
-        c = np.clip(np.rint(s * K).astype(int), 0, K)
-        h = s - self._s_nodes[c]
-        q = self._nodes[c]
-        move = h != 0.0
-        if move.any():
-            q = q.copy()
-            q[move] = self._rk4(q[move], h[move])
-        q, err = self._correct(q, s)
-        bad = ~(err <= CONVERGED)
-        if bad.any():
-            raise self._refuse_at(s, q, err)
-        return q
+    # ------------------------------------------------------------------ the interpolant
+    def _set_pieces(self, s_nodes, D):
+        """Septic Hermite pieces through ``D`` = (g, g', g'', g''') at the nodes: per interval the
+        degree-7 polynomial with those four values at both ends (the derivatives of one
+        polynomial, so g and its derivatives agree to round-off everywhere)."""
+        self._nodes, self._s_nodes = D[0], s_nodes
+        h = np.diff(s_nodes)
+        scale = h[None, :, None] ** np.arange(4)[:, None, None]
+        ends = np.concatenate([D[:, :-1] * scale, D[:, 1:] * scale])  # (8, K, n): left j = 0..3, right
+        self._coef = np.einsum("ij,jkn->kin", _HERMITE_INV, ends)  # (K, 8, n): powers of the local t
+        self._h = h
+
+    def _hermite(self, s, order):
+        """``(order + 1, N, n)`` from the pieces at ``s`` (N,) in [0, 1]."""
+        s = np.asarray(s, dtype=float)
+        K = self._h.size
+        k = np.clip(np.searchsorted(self._s_nodes, s, side="right") - 1, 0, K - 1)
+        h = self._h[k]
+        t = (s - self._s_nodes[k]) / h
+        C = self._coef[k]  # (N, 8, n)
+        tp = t[:, None] ** np.arange(8)  # (N, 8)
+        out = np.empty((order + 1,) + s.shape + (self.dof,))
+        for j in range(order + 1):  # d^j/dt^j of sum_i c_i t^i, then / h^j
+            w = tp[:, :8 - j] * _FALLING[j, j:]  # t^(i - j) i! / (i - j)!
+            out[j] = np.einsum("ni,nid->nd", w, C[:, j:]) / (h[:, None] ** j)
+        return out
 
     # ------------------------------------------------------------------ derivatives
     def _derivatives_at(self, q, order):
@@ -261,25 +373,7 @@ class ContinuationPath(CartesianPath):
         return out
 
     def _evaluate(self, s, order):
-        q = self._fill_from_grid(s)
-        return self._derivatives_at(q, order)
-
-    def _fill_from_grid(self, s):
-        # From the nearest check-grid point (1/1200 apart): a short RK4 step, then the correction.
-        if self.is_point:
-            return np.broadcast_to(self.q_start, s.shape + (self.dof,)).copy()
-        M = CHECK_INTERVALS
-        c = np.clip(np.rint(s * M).astype(int), 0, M)
-        h = s - self.s_grid[c]
-        q = self.grid[0, c].copy()
-        move = h != 0.0
-        if move.any():
-            q[move] = self._rk4(q[move], h[move])
-            qm, err = self._correct(q[move], s[move])
-            if not np.all(err <= CONVERGED):
-                raise self._refuse_at(s[move], qm, err)
-            q[move] = qm
-        return q
+        return self._hermite(s, order)
 
     # ------------------------------------------------------------------ checks
     def check_joints(self, q, where=None):
@@ -336,8 +430,8 @@ def ikine(robot, T, q_near, configuration=None):
     q_near = np.asarray(q_near, dtype=float).reshape(-1)
     T0 = robot.kinematics.fkine(q_near)
     try:
-        path = ContinuationPath(T0, T, q_near, robot, grid=False)
-        return path.goal_joints, "", ""
+        path = CartesianPath(T0, T, q_near, robot)  # the path a Cartesian plan of this line uses
+        return path.goal_joints.copy(), "", ""
     except kin.IKError as blocked:
         q, err = nearest_solution(robot, T, q_near)
         if err > CONVERGED:

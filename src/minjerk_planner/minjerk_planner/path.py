@@ -104,7 +104,8 @@ class CartesianPath:
         if cls is CartesianPath and not uses_closed_form(table):
             from .continuation import ContinuationPath
 
-            return object.__new__(ContinuationPath)
+            # the same line asked again (the goal's IK, then the Cartesian plan) is the same path
+            return ContinuationPath.cached(T_start, T_goal, q_start, table)
         return object.__new__(cls)
 
     def __init__(self, T_start, T_goal, q_start, table, configuration=None):

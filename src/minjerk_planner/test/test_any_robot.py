@@ -41,7 +41,7 @@ def test_ik_round_trip_on_a_thousand_random_reachable_poses(name):
     rng = np.random.default_rng(16)
     continued = fallback = 0
     for i in range(1000):
-        q_start, q_goal = _random_case(r, rng)
+        q_start, q_goal = _random_case(r, rng)  # noqa: B007
         T = k.fkine(q_goal)
         q, conf, note = continuation.ikine(r, T, q_start)
         e = np.abs(pose_error(T, k.fkine(q)))
@@ -85,12 +85,19 @@ def test_the_paths_derivatives_agree_with_its_positions(robot):
     T1[:3, 3] = pose[0]
     path = CartesianPath(T0, T1, q0, robot)
     s = np.linspace(0.01, 0.99, 197)
-    h = 1e-4
+    h = 1e-5
     D, Dp, Dm = (path.derivatives(x, 3) for x in (s, s + h, s - h))
-    for order in range(3):
+    # one C3 curve: each derivative is the derivative of the one below it
+    for order, tol in ((0, 1e-8), (1, 1e-6), (2, 1e-3)):
         fd = (Dp[order] - Dm[order]) / (2 * h)
         scale = max(1.0, np.abs(D[order + 1]).max())
-        assert np.abs(fd - D[order + 1]).max() < 1e-6 * scale, order
+        assert np.abs(fd - D[order + 1]).max() < tol * scale, order
+    # and it is the resolved-rate solution's: the derivatives from J, J', J'' at its points
+    A = path._derivatives_at(D[0], 3)
+    # (the interpolant between the continuation's nodes: g' to ~1e-8, g'' ~1e-7, g''' ~1e-5 relative)
+    for order, tol in ((1, 1e-7), (2, 1e-5), (3, 1e-3)):
+        scale = max(1.0, np.abs(A[order]).max())
+        assert np.abs(A[order] - D[order]).max() < tol * scale, order
     # on the line, to round-off; continuous from the start
     assert np.abs(k.fkine(D[0])[:, :3, 3] - path.pose(s)[:, :3, 3]).max() < 1e-10
     assert np.abs(path(0.0) - q0).max() < 1e-12
@@ -111,7 +118,7 @@ def test_the_redundancy_resolution_is_a_function_of_the_request():
     J = r.kinematics.jacobian(g[0])
     for Jk, g1 in zip(J, g[1]):
         null = np.linalg.svd(Jk)[2][-1]
-        assert abs(null @ g1) < 1e-9 * max(1.0, np.linalg.norm(g1))
+        assert abs(null @ g1) < 1e-7 * max(1.0, np.linalg.norm(g1))
 
 
 @pytest.mark.parametrize("kind", KINDS)
