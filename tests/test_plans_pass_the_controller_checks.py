@@ -47,3 +47,38 @@ def test_a_waypoint_path_passes_the_controllers_checks():
     p = planning.plan_waypoints(P, TABLE, "min_energy", sample_period=0.001)
     ratio = accepted(p)
     assert np.all(ratio <= np.asarray(p.peak_jerk) / TABLE.j_max * 1.01 + 1e-9), (ratio, p.peak_jerk)
+
+
+@pytest.fixture(scope="module", params=["ur5", "panda"])
+def robot(request):
+    from puma_description.robot import load_robot
+
+    return load_robot(request.param)
+
+
+@pytest.mark.parametrize("kind", planning.KINDS)
+def test_every_kind_on_another_arm_passes_the_controllers_checks(robot, kind):
+    """ur5 and panda: every kind's plan of the demo move, at its T_min (the hardest case) and at
+    the demo's duration, through the controller's checks on the robot's own limits (the
+    constant-velocity line with position checks only, as reproduce runs it: its velocity steps
+    are acceleration impulses by design)."""
+    from minjerk_planner.ik import demo_move
+
+    d = demo_move(robot)
+    names = list(robot.joint_names)
+    limits = Limits.from_robot(robot)
+    if kind == "cartesian_constant_velocity":
+        big = np.full(robot.n, np.inf)
+        limits = Limits(robot.q_min, robot.q_max, big, big, robot.tau_max, None)
+    for duration in (0.0, d.duration):
+        req = planning.MotionRequest(start_joints=d.start_joints, goal_pose=d.goal_pose, kind=kind,
+                                     sample_period=0.001, duration=duration)
+        p = planning.plan(req, robot)
+        traj = check_trajectory(names, names, p.time, p.q, p.qd, p.qdd, limits=limits)  # raises GoalRefused
+        if kind == "cartesian_constant_velocity":
+            continue
+        seg, tau = resample_times(traj.times)
+        jerk = np.abs(traj.derivatives_at(seg, tau)[3]).max(axis=0)
+        assert np.all(jerk <= robot.j_max * (1 + 1e-6)), (duration, jerk / robot.j_max)
+        if duration:  # on the 1 ms grid (every break a sample): the interpolant's jerk is the plan's
+            assert np.all(jerk <= np.asarray(p.peak_jerk) * 1.01 + 1e-5 * robot.j_max), (jerk, p.peak_jerk)
