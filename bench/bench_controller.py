@@ -44,13 +44,24 @@ from ct_pid_controller.law import Controller, Friction, TrackingStats, gains_fro
 from ct_pid_controller.model import build_model  # noqa: E402
 from ct_pid_controller.sampling import Trajectory  # noqa: E402
 from minjerk_planner import profiles, timing  # noqa: E402
-from puma_description import load_table  # noqa: E402
+from puma_description.robot import load_robot  # noqa: E402
 
 from benchlib import timed  # noqa: E402  (bench/ is on sys.path)
 
 DT = 1e-3
-Q0 = np.array([0.2, 0.6, -0.5, 0.3, 0.4, -0.2])
-S = np.array([1.0, -0.6, 0.8, 1.2, -0.9, 1.5])
+# The PUMA's benchmark motion (rad); another robot starts at its demo start and moves as far
+# as its limits allow along the same pattern.
+PUMA_Q0 = np.array([0.2, 0.6, -0.5, 0.3, 0.4, -0.2])
+PUMA_S = np.array([1.0, -0.6, 0.8, 1.2, -0.9, 1.5])
+
+
+def motion(robot):
+    if robot.name == "puma560":
+        return PUMA_Q0, PUMA_S
+    from minjerk_planner.ik import demo_move
+
+    q0 = demo_move(robot).start_joints
+    return q0, np.clip(q0 + 0.5 * np.resize(PUMA_S, robot.n), robot.q_min, robot.q_max) - q0
 
 
 def main(argv=None) -> int:
@@ -59,9 +70,11 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--omega", type=float, default=40.0)
     ap.add_argument("--no-node", action="store_true", help="skip the node-callback table (no rclpy)")
+    ap.add_argument("--robot", default="puma560", help="a robot name of config/robots or a robot file")
     args = ap.parse_args(argv)
 
-    table = load_table()
+    table = load_robot(args.robot)
+    Q0, S = motion(table)
     T = float(timing.t_min(profiles.MIN_ENERGY, S, table.v_max, table.a_max))
     tk = np.arange(int(np.floor(T / DT)) + 1) * DT
     r = profiles.min_energy(S, T, tk)
@@ -72,15 +85,15 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(0)
     q = des.q + 1e-5 * rng.normal(size=des.q.shape)
     qd = des.qd + 1e-4 * rng.normal(size=des.q.shape)
-    gains = gains_from_natural_frequency(args.omega)
-    model, data = build_model(None, table)
+    gains = gains_from_natural_frequency(args.omega, table.n)
+    model, data = build_model(table)
     plain = Controller(model, data, gains, table.tau_max, max_dt=1.0)
-    fric = Controller(model, data, gains, table.tau_max, friction=Friction.from_table(table), max_dt=1.0)
-    stats = TrackingStats(6)
+    fric = Controller(model, data, gains, table.tau_max, friction=Friction.from_robot(table), max_dt=1.0)
+    stats = TrackingStats(table.n)
     qs, qds = list(q), list(qd)
     ds = [(des.q[k], des.qd[k], des.qdd[k]) for k in range(n)]
     times = [float(x) for x in np.arange(n) * DT]
-    zero = np.zeros(6)
+    zero = np.zeros(table.n)
 
     def bench_rnea():
         for k in range(n):
@@ -192,7 +205,7 @@ def node_tick_costs(node, table, hold_ticks=300, repeat_ticks=300, seed=0) -> di
         return 1e6 * out
 
     res = {}
-    zero = np.zeros(6)
+    zero = np.zeros(table.n)
     hold = feed([state(q0, zero) for _ in range(hold_ticks)])
     res["hold (no trajectory)"] = hold[1:]  # the first one is "first state: holding"
     accept = []
@@ -278,7 +291,7 @@ def node_table(law_tick_us=None) -> None:
     try:
         node = CtPidControllerNode()
         rclpy.logging.set_logger_level(node.get_name(), rclpy.logging.LoggingSeverity.WARN)
-        res = node_tick_costs(node, load_table())
+        res = node_tick_costs(node, load_robot("puma560"))
     finally:
         if node is not None:
             node.destroy_node()

@@ -24,14 +24,14 @@ for p in (ROOT / "src" / "puma_sim", ROOT / "src" / "puma_description"):
 
 import pinocchio as pin  # noqa: E402
 
-from puma_description import load_table  # noqa: E402
-from puma_sim.plant import PROFILES, Plant, default_urdf_path, load_sim_config  # noqa: E402
+from puma_description.robot import load_robot  # noqa: E402
+from puma_sim.plant import PROFILES, Plant, default_positions, load_sim_config  # noqa: E402
 
 DT = 1e-3
-Q0 = np.array([0.0, 0.8, -1.2, 0.3, 0.6, 0.2])
+PUMA_Q0 = np.array([0.0, 0.8, -1.2, 0.3, 0.6, 0.2])
 
 
-def run(plant: Plant, steps: int, mode: str) -> float:
+def run(plant: Plant, steps: int, mode: str, Q0) -> float:
     data = plant.model.createData()
     g = pin.computeGeneralizedGravity(plant.model, data, Q0).copy()
     amp = 0.05 * plant.tau_max
@@ -51,16 +51,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--robot", default="puma560", help="a robot name of config/robots or a robot file")
     args = ap.parse_args(argv)
-    table = load_table()
+    robot = load_robot(args.robot)
+    q0 = PUMA_Q0 if robot.name == "puma560" else np.asarray(default_positions(robot), float)
     rows = []
     for profile in PROFILES:
-        with Plant(table, default_urdf_path(), load_sim_config(profile=profile), dt=DT) as plant:
+        with Plant(robot, load_sim_config(profile=profile), dt=DT) as plant:
             for mode in ("step", "brake"):
-                wall = min(run(plant, args.steps, mode) for _ in range(args.repeats))
+                wall = min(run(plant, args.steps, mode, q0) for _ in range(args.repeats))
                 rate = args.steps / wall
                 rows.append((profile, mode, rate, 1e6 / rate, rate * DT))
-    print(f"puma_sim plant, dt = {DT * 1e3:g} ms, {args.steps} steps, best of {args.repeats}")
+    print(f"puma_sim plant ({robot.name}), dt = {DT * 1e3:g} ms, {args.steps} steps, best of {args.repeats}")
     print(f"{'profile':<10} {'call':<6} {'steps/s':>10} {'us/step':>9} {'x real time':>12}")
     for profile, mode, rate, us, rtf in rows:
         print(f"{profile:<10} {mode:<6} {rate:>10.0f} {us:>9.1f} {rtf:>12.1f}")

@@ -77,7 +77,7 @@ def run_profile(rclpy, domain, env, profile, steps, warmup, timeout):
     import pinocchio as pin
     from rclpy.executors import SingleThreadedExecutor
 
-    from puma_sim.plant import default_urdf_path
+    from puma_description.robot import load_robot
 
     exe = ROOT / "install" / "puma_sim" / "lib" / "puma_sim" / "puma_sim"
     if not exe.exists():
@@ -88,7 +88,7 @@ def run_profile(rclpy, domain, env, profile, steps, warmup, timeout):
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, domain_id=domain)
     node = rclpy.create_node(f"bench_commander_{os.getpid()}", context=ctx)
-    model = pin.buildModelFromUrdf(str(default_urdf_path()))
+    model = load_robot("puma560").pin_model()
     cmd = Commander(node, model, model.createData())
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)

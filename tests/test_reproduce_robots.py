@@ -38,8 +38,12 @@ def test_the_demo_move_of_another_arm_succeeds_across_processes_and_in_process_a
         assert max(g["max_abs_error"]) < 1e-3, (kind, g["max_abs_error"])
         np.testing.assert_allclose(g["max_abs_error"], i["max_abs_error"], rtol=1e-6, atol=1e-12)
         np.testing.assert_allclose(g["peak_torque"], i["peak_torque"], rtol=1e-6)
+    from mcap.reader import make_reader
     from mcap_ros2.reader import read_ros2_messages
 
+    with open(tmp_path / "graph" / "recording.mcap", "rb") as f:
+        meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    assert meta["minjerk"]["robot"] == robot and len(meta["minjerk"]["joints"].split(",")) == joints
     for m in read_ros2_messages(str(tmp_path / "graph" / "recording.mcap"), topics=["/joint_states"]):
         assert len(m.ros_msg.position) == joints
         break

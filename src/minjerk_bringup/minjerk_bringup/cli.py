@@ -27,6 +27,7 @@ def parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("plan", help="plan offline, no ROS graph")
+    add_robot_argument(p)
     add_goal_arguments(p)
     from .offline import add_arguments as add_plan_arguments
 
@@ -36,6 +37,7 @@ def parser() -> argparse.ArgumentParser:
     fmt.add_argument("--csv", action="store_true", help="CSV: time and q, qd, qdd, qddd per joint")
 
     c = sub.add_parser("call", help="call /minjerk_planner/plan_motion")
+    add_robot_argument(c, running=True)
     add_goal_arguments(c)
     add_plan_arguments(c)
     c.add_argument("--execute", action="store_true",

@@ -73,6 +73,43 @@ def response_dict(resp) -> dict:
     }
 
 
+def planner_robot(node, timeout: float) -> str | None:
+    """The running planner's ``robot`` parameter (rcl_interfaces GetParameters), None if no answer."""
+    from rcl_interfaces.srv import GetParameters
+
+    cli = node.create_client(GetParameters, f"/{names.PLANNER_NODE}/get_parameters")
+    try:
+        if not cli.wait_for_service(timeout_sec=timeout):
+            return None
+        fut = cli.call_async(GetParameters.Request(names=["robot"]))
+        deadline = time.monotonic() + timeout
+        while not fut.done() and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        if not fut.done() or not fut.result().values:
+            return None
+        return fut.result().values[0].string_value
+    finally:
+        node.destroy_client(cli)
+
+
+def check_robot(node, args) -> str:
+    """'' if ``--robot`` is unset or is what the running planner plans for, else the refusal."""
+    if not getattr(args, "robot", None):
+        return ""
+    from puma_description.robot import load_robot
+
+    want = load_robot(args.robot)
+    running = planner_robot(node, args.timeout)
+    if running is None:
+        return ""  # the call itself says the planner does not answer
+    try:
+        same = load_robot(running).source == want.source
+    except ValueError:
+        same = False
+    return "" if same else (f"the running planner plans for robot {running!r}, not {args.robot!r} "
+                            "(start the bringup with --robot, or leave --robot out)")
+
+
 def run(args) -> int:
     try:
         req = build_request(args)
@@ -82,6 +119,10 @@ def run(args) -> int:
     rclpy.init()
     node = rclpy.create_node(f"minjerk_call_{int(time.time() * 1e3) % 100000}")
     try:
+        refused = check_robot(node, args)
+        if refused:
+            print(f"minjerk call: {refused}", file=sys.stderr)
+            return 2
         if getattr(args, "wait", False):
             from .watch import execute_and_wait
 

@@ -56,7 +56,12 @@ def vector(text: str) -> np.ndarray:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
-def add_robot_argument(p: argparse.ArgumentParser) -> None:
+def add_robot_argument(p: argparse.ArgumentParser, running: bool = False) -> None:
+    if running:  # a client of the running graph: the robot is the nodes'; --robot checks it
+        p.add_argument("--robot", default=None,
+                       help="the robot the running planner must plan for (a name in config/robots or a robot "
+                            "file's path); refused if it runs another; default: whatever it runs")
+        return
     p.add_argument("--robot", default="puma560",
                    help="the robot: a name in config/robots (puma560, ur5, panda) or a robot file's path "
                         "(default puma560)")
@@ -77,7 +82,6 @@ def robot_ros_args(robot) -> list[str]:
 def add_goal_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--kind", default="", help="minmax_jerk | min_energy | cartesian_triangular | "
                    "cartesian_constant_velocity (default: the planner's default_kind)")
-    add_robot_argument(p)
     p.add_argument("--start-joints", type=vector, help="q1,...,qn (rad), n = the robot's joints")
     p.add_argument("--goal-joints", type=vector, help="q1,...,qn (rad)")
     for k, what in (("p", "position x,y,z (m)"), ("n", "normal n (column 1 of R)"),

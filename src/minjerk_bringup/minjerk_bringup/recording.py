@@ -82,7 +82,7 @@ def type_name_of(msg_class) -> str:
 
 _FRAME = struct.Struct("<BI")          # kind, payload length
 _MESSAGE = struct.Struct("<IQQ")       # channel id, log time (ns), publish time (ns)
-_CHANNEL, _DATA = 1, 2
+_CHANNEL, _DATA, _METADATA = 1, 2, 3
 
 
 class McapRecorder:
@@ -131,6 +131,10 @@ class McapRecorder:
         self._channels[topic] = cid
         self._seq[cid] = 0
         return cid
+
+    def add_metadata(self, name: str, values: dict) -> None:
+        """An MCAP metadata record (string keys and values): what ran (robot, plant, ...)."""
+        self._send(_METADATA, json.dumps({"name": name, "data": {str(k): str(v) for k, v in values.items()}}).encode())
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None):
         cid = self._channels[topic]
@@ -195,6 +199,9 @@ def write_from(stream, path: str, chunk_size: int = 1 << 20) -> int:
                     channels[c["id"]] = w.register_channel(topic=c["topic"], message_encoding="cdr",
                                                            schema_id=schemas[c["type"]])
                     seq[c["id"]] = 0
+                elif kind == _METADATA:
+                    m = json.loads(body)
+                    w.add_metadata(m["name"], m["data"])
                 elif kind == _DATA:
                     cid, log_time, publish_time = _MESSAGE.unpack_from(body)
                     seq[cid] += 1

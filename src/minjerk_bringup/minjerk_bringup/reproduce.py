@@ -699,6 +699,9 @@ def run(args) -> int:
     conf = f" ({d.configuration})" if d.configuration else ""
     log(f"start joints{conf}: " + ", ".join(f"{np.rad2deg(x):.2f}" for x in q0) + " deg")
     recorder = McapRecorder(out / "recording.mcap")
+    recorder.add_metadata("minjerk", {"robot": table.name, "robot_file": table.source,
+                                      "joints": ",".join(table.joint_names), "ik": table.ik,
+                                      "plant": args.plant, "kinds": ",".join(kinds)})
     bringup = Bringup(plant=args.plant, mode="lockstep", log_dir=str(out / "logs"), echo=sys.stdout, robot=table)
     session = None
     results, plans, parameters = {}, {}, {}

@@ -24,6 +24,17 @@ def _skew(k):
     return np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
 
 
+def _cross(a, b):
+    """``np.cross`` over the last axis (3), without its axis juggling (it dominated the rates)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
 def _excl_cumsum(x):
     """Sums over the joints below each index (axis -2): ``out[..., i, :] = sum_{k<i} x[..., k, :]``."""
     out = np.cumsum(x, axis=-2)
@@ -107,7 +118,7 @@ class ChainKinematics:
     @staticmethod
     def _jacobian(T, z, p):
         r = T[..., None, :3, 3] - p
-        return np.concatenate([np.cross(z, r), z], axis=-1).swapaxes(-1, -2)
+        return np.concatenate([_cross(z, r), z], axis=-1).swapaxes(-1, -2)
 
     # ------------------------------------------------------------------ rates
     def derivatives(self, q, v, a=None):
@@ -124,27 +135,27 @@ class ChainKinematics:
         vz = v * z
         w = _excl_cumsum(vz)  # angular velocity of the link each axis is fixed in
         w_e = vz.sum(axis=-2, keepdims=True)
-        zd = np.cross(w, z)
-        c = _excl_cumsum(np.cross(vz, p))
-        pd = np.cross(w, p) - c  # velocity of each joint point
-        pd_e = np.cross(w_e, pe) - c[..., -1:, :] - np.cross(vz[..., -1:, :], p[..., -1:, :])
+        zd = _cross(w, z)
+        c = _excl_cumsum(_cross(vz, p))
+        pd = _cross(w, p) - c  # velocity of each joint point
+        pd_e = _cross(w_e, pe) - c[..., -1:, :] - _cross(vz[..., -1:, :], p[..., -1:, :])
         r, rd = pe - p, pd_e - pd
-        J1 = np.concatenate([np.cross(zd, r) + np.cross(z, rd), zd], axis=-1).swapaxes(-1, -2)
+        J1 = np.concatenate([_cross(zd, r) + _cross(z, rd), zd], axis=-1).swapaxes(-1, -2)
         if a is None:
             return J1, None
         a = np.asarray(a, dtype=float)[..., :, None]
         u = a * z + v * zd  # d/ds of v_k z_k
         wd = _excl_cumsum(u)
         wd_e = u.sum(axis=-2, keepdims=True)
-        zdd = np.cross(wd, z) + np.cross(w, zd)
-        d = np.cross(u, p)
-        e = np.cross(vz, pd)
+        zdd = _cross(wd, z) + _cross(w, zd)
+        d = _cross(u, p)
+        e = _cross(vz, pd)
         dd, ee = _excl_cumsum(d), _excl_cumsum(e)
-        pdd = np.cross(wd, p) - dd + np.cross(w, pd) - ee
-        pdd_e = (np.cross(wd_e, pe) - d.sum(axis=-2, keepdims=True) + np.cross(w_e, pd_e)
+        pdd = _cross(wd, p) - dd + _cross(w, pd) - ee
+        pdd_e = (_cross(wd_e, pe) - d.sum(axis=-2, keepdims=True) + _cross(w_e, pd_e)
                  - e.sum(axis=-2, keepdims=True))
         rdd = pdd_e - pdd
-        J2 = np.concatenate([np.cross(zdd, r) + 2.0 * np.cross(zd, rd) + np.cross(z, rdd), zdd],
+        J2 = np.concatenate([_cross(zdd, r) + 2.0 * _cross(zd, rd) + _cross(z, rdd), zdd],
                             axis=-1).swapaxes(-1, -2)
         return J1, J2
 
