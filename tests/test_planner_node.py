@@ -291,8 +291,7 @@ def test_run_time_parameters_take_effect_and_bad_values_are_refused(planner, rcl
                                ("sample_period", -0.01, "sample_period"),
                                ("sample_period", 0.0, "sample_period"),
                                ("sample_period", float("nan"), "sample_period"),
-                               ("joint_names", ["a"] * 6, "read-only"),
-                               ("limits_file", "/tmp/x.yaml", "read-only")]:
+                               ("robot", "ur5", "read-only")]:
         (r,) = _set(rclpy_node, **{name: value})
         assert not r.successful and words in r.reason, (name, value, r.reason)
         assert name != "sample_period" or "range" in r.reason or "must be" in r.reason or "finite" in r.reason
@@ -307,13 +306,15 @@ def test_run_time_parameters_take_effect_and_bad_values_are_refused(planner, rcl
     ("default_kind: bogus", "default_kind must be one of"),
     ("sample_period: -0.01", "sample_period"),
     ("sample_period: .nan", "sample_period"),
-    ("joint_names: [a, b]", "joint_names has 2 names"),
-    ("joint_names: [a, b, c, d, e, a]", "joint_names repeat"),
-    ("limits_file: /nonexistent/puma.yaml", "limits_file"),
+    ("robot: /nonexistent/arm.yaml", "robot file /nonexistent/arm.yaml: no such file"),
+    ("robot: no_such_robot", "known robots: panda, puma560, ur5"),
 ])
 def test_bad_start_up_values_end_in_one_fatal_line(launch, tmp_path, line, words):
     params = tmp_path / "planner.yaml"
-    params.write_text(CONFIG.joinpath("planner.yaml").read_text() + f"    {line}\n")
+    key = line.split(":")[0]
+    text = "".join(x for x in CONFIG.joinpath("planner.yaml").read_text().splitlines(keepends=True)
+                   if x.split(":")[0].strip() != key)  # the line replaces the file's own value
+    params.write_text(text + f"    {line}\n")
     p = launch("minjerk_planner", "minjerk_planner", params_file=params)
     p.popen.wait(30)
     out = p.output()
