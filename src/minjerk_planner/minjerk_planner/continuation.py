@@ -205,6 +205,30 @@ class ContinuationPath(CartesianPath):
             q = q + min_norm_solve(J, e)
         return q, err
 
+    def _rk4_one(self, q, h):
+        rate = lambda x: min_norm_solve(self._kin.fk_jacobian_one(x)[1], self.twist)  # noqa: E731
+        k1 = rate(q)
+        k2 = rate(q + 0.5 * h * k1)
+        k3 = rate(q + 0.5 * h * k2)
+        k4 = rate(q + h * k3)
+        return q + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    def _continue_square(self):
+        """A 6-joint arm: each node is the IK of its pose on the start's branch, predicted by one
+        RK4 step of the resolved-rate equation and made exact by Newton (the result does not
+        depend on the steps, so fixed ones do)."""
+        K = round(1.0 / NODE_STEP)
+        nodes = np.empty((K + 1, self.dof))
+        nodes[0] = q = self.q_start
+        s_nodes = np.arange(K + 1) / K
+        for k in range(K):
+            q, err = self._correct_one(self._rk4_one(q, 1.0 / K), s_nodes[k + 1])
+            if not err <= CONVERGED or not self.robot.within_limits(q):
+                raise self._refuse_at(s_nodes[k + 1:k + 2], q[None], np.atleast_1d(err))
+            nodes[k + 1] = q
+        self._dense = None  # refinement predicts from the pieces themselves
+        return s_nodes, nodes
+
     def _continue(self):
         """The resolved-rate solution at the nodes of an adaptive 8th-order Runge-Kutta
         (scipy's DOP853, tolerances ``ODE_RTOL``/``ODE_ATOL``, at most ``NODE_STEP`` apart), each
@@ -212,6 +236,8 @@ class ContinuationPath(CartesianPath):
         sequential part. For a 6-joint arm each node is the IK of its pose on the start's branch;
         a redundant arm's null-space motion is the integral, the same to ~1e-13 rad whatever the
         step cap and tolerances (measured): a function of the request alone."""
+        if self.dof == 6:
+            return self._continue_square()
         from scipy.integrate import solve_ivp
         from scipy.linalg.lapack import dposv
 
@@ -291,7 +317,8 @@ class ContinuationPath(CartesianPath):
                     raise kin.IKError(f"at {self._where(mid[k])}: the joint image curves too fast to follow "
                                       f"(interpolation error {err[k]:.2g} at a step of {h[k]:.2g}): near a "
                                       "singularity")
-                new = np.array([self._correct_one(self._dense(mid[k]), mid[k])[0] for k in bad])
+                guess = self._hermite(mid[bad], 0)[0] if self._dense is None else self._dense(mid[bad]).T
+                new = np.array([self._correct_one(g, m)[0] for g, m in zip(guess, mid[bad])])
                 e = self._refuse_at(mid[bad], new)
                 if e is not None:
                     raise e
