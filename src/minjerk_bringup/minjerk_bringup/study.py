@@ -244,15 +244,16 @@ def sweep(kind_min: float, durations) -> list:
 
 
 def run_study(kinds=STUDY_KINDS, durations=DEFAULT_DURATIONS, plant: str = "realistic", dt: float = 0.001,
-              hold: float = 0.5, start_delay: float = 0.5, n_intervals: int | None = None, log=None) -> dict:
+              hold: float = 0.5, start_delay: float = 0.5, n_intervals: int | None = None, log=None,
+              robot=None) -> dict:
     """Every kind over its sweep, plus one run each at the common tightest duration."""
     log = log or (lambda *_: None)
     bad = [k for k in kinds if k not in STUDY_KINDS]
     if bad or not kinds:
         raise ValueError(f"unknown study kind(s) {bad}; known: {', '.join(STUDY_KINDS)}")
     t_wall = time.perf_counter()
-    line = Line(dt, n_intervals=n_intervals)
-    loop = inprocess.ClosedLoop(plant)
+    line = Line(dt, table=robot, n_intervals=n_intervals)
+    loop = inprocess.ClosedLoop(plant, robot=line.table)
     delay_ns = int(round(start_delay * 1e9))
     try:
         minima = {k: line.minimum(k) for k in kinds}
@@ -371,7 +372,10 @@ def main_args(args) -> int:
     kinds = [k.strip() for k in args.study_kinds.split(",") if k.strip()] if args.study_kinds else list(STUDY_KINDS)
     durations = [float(x) for x in args.durations.split(",")] if args.durations else list(DEFAULT_DURATIONS)
     try:
-        doc = run_study(kinds, durations, plant=args.plant, dt=args.dt, hold=args.hold, log=log)
+        from .common import load_robot_arg
+
+        doc = run_study(kinds, durations, plant=args.plant, dt=args.dt, hold=args.hold, log=log,
+                        robot=load_robot_arg(args))
     except ValueError as e:
         print(f"minjerk reproduce --study: {e}", file=sys.stderr)
         return 2
