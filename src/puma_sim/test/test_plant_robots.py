@@ -10,18 +10,11 @@ import pytest
 from puma_description.friction import friction_torque
 from puma_description.robot import load_robot
 from puma_sim.plant import Plant, default_positions, load_sim_config, plant_urdf
+from test_plant import config  # the profile-with-overrides helper (this directory is on sys.path)
 
 DT = 1e-3
 
 
-def config(profile, **changes):
-    cfg = load_sim_config(profile=profile)
-    for key, value in changes.items():
-        if isinstance(value, dict):
-            cfg[key].update(value)
-        else:
-            cfg[key] = value
-    return cfg
 
 
 @pytest.fixture
