@@ -81,4 +81,9 @@ def test_every_kind_on_another_arm_passes_the_controllers_checks(robot, kind):
         jerk = np.abs(traj.derivatives_at(seg, tau)[3]).max(axis=0)
         assert np.all(jerk <= robot.j_max * (1 + 1e-6)), (duration, jerk / robot.j_max)
         if duration:  # on the 1 ms grid (every break a sample): the interpolant's jerk is the plan's
-            assert np.all(jerk <= np.asarray(p.peak_jerk) * 1.01 + 1e-5 * robot.j_max), (jerk, p.peak_jerk)
+            peak = np.asarray(p.peak_jerk)
+            moving = peak > 1e-3 * robot.j_max
+            assert np.all(jerk[moving] <= peak[moving] * 1.01 + 1e-5 * robot.j_max[moving]), (jerk, peak)
+            # a joint the line barely moves (ur5's wrist 2) has samples at round-off level, whose
+            # quintic interpolation reads ~1e-4 of j_max: still far below its limit
+            assert np.all(jerk[~moving] <= 1e-3 * robot.j_max[~moving]), (jerk, peak)

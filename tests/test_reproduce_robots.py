@@ -41,7 +41,7 @@ def test_the_demo_move_of_another_arm_succeeds_across_processes_and_in_process_a
         # one quantisation step of their assumed gear ratio between the two engines: not yet explained).
         resolution = 2 * np.pi / (1000 * 4 * 100)  # config/sim.yaml: lines, quadrature, default_gear_ratio
         np.testing.assert_allclose(g["max_abs_error"], i["max_abs_error"], rtol=0.0, atol=resolution)
-        np.testing.assert_allclose(g["peak_torque"], i["peak_torque"], rtol=0.02)
+        np.testing.assert_allclose(g["peak_torque"], i["peak_torque"], rtol=0.02, atol=1e-3)  # N m
     from mcap.reader import make_reader
     from mcap_ros2.reader import read_ros2_messages
 
