@@ -33,7 +33,7 @@ import numpy as np
 from puma_description.chain import min_norm_solve, pose_error, pose_error_one
 
 from . import kinematics as kin
-from .path import CHECK_INTERVALS, CHUNK, MAX_STEP, CartesianPath
+from .path import CHECK_INTERVALS, MAX_STEP, CartesianPath
 
 # The continuation's longest step (a fraction of the path); its error control takes shorter ones
 # where the joint image curves. Nodes the interpolant adds are at least 1 / COARSE_STEPS_MAX apart.
@@ -164,10 +164,6 @@ class ContinuationPath(CartesianPath):
                 ContinuationPath._CACHE.popitem(last=False)
 
     # ------------------------------------------------------------------ solving
-    def _where(self, s):
-        p = self.p0 + s * (self.p1 - self.p0)
-        return f"sigma = {s:.4f} of the line (p = ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}))"
-
     def _refuse_at(self, s, q, err=None):
         """The IKError for the first bad point of ``q`` at ``s`` (or None if all are good)."""
         robot = self.robot
@@ -470,4 +466,4 @@ def ikine(robot, T, q_near, configuration=None):
         return q, "nearest", note
 
 
-__all__ = ["ContinuationPath", "ikine", "nearest_solution", "parse_configuration", "CHUNK"]
+__all__ = ["ContinuationPath", "ikine", "nearest_solution", "parse_configuration"]
