@@ -28,7 +28,8 @@ command and report), its model, limits and friction come from there.
   that splices a new goal at a stamp ahead (:meth:`.supervisor.Supervisor.desired_state`).
 * A trajectory may carry positions only, or positions and velocities: the rest is fitted
   (:mod:`.fitting`) from the desired state at its start, then checked like any goal.
-* ``~/motion_summary`` (reliable, transient local, depth 10) when a goal ends, and
+* ``~/motion_summary`` (reliable, transient local, depth 1: a late subscriber gets the
+  latest) when a goal ends, and
   ``/diagnostics``.
 
 Parameters: :data:`SCHEMA` (values in config/controller.yaml); what can change at run
@@ -86,12 +87,12 @@ SCHEMA = (
           range=(0.0, 100000.0), exclusive_min=True, read_only=True),
     Param("natural_frequency", 40.0, "w: all three closed-loop poles of s^3 + Kv s^2 + Kp s + Ki at -w "
           "(Kv = 3w, Kp = 3w^2, Ki = w^3).", unit="rad/s", range=(0.0, 1000.0), exclusive_min=True),
-    Param("kp", None, "Kp override: one value (all joints) or one per joint of the robot; not set = 3 w^2.",
-          type="double_array", unit="1/s^2", range=(0.0, INF)),
-    Param("kv", None, "Kv override: one value (all joints) or one per joint of the robot; not set = 3 w.",
-          type="double_array", unit="1/s", range=(0.0, INF)),
-    Param("ki", None, "Ki override: one value (all joints) or one per joint of the robot; not set = w^3, "
-          "0 = no I term.", type="double_array", unit="1/s^3", range=(0.0, INF)),
+    Param("kp", [-1.0], "Kp: one value (all joints) or one per joint of the robot; a negative value (-1, the "
+          "default) = 3 w^2 from natural_frequency, for that joint or all.", unit="1/s^2"),
+    Param("kv", [-1.0], "Kv: one value (all joints) or one per joint of the robot; a negative value (-1, the "
+          "default) = 3 w from natural_frequency, for that joint or all.", unit="1/s"),
+    Param("ki", [-1.0], "Ki: one value (all joints) or one per joint of the robot; a negative value (-1, the "
+          "default) = w^3 from natural_frequency, for that joint or all; 0 = no I term.", unit="1/s^3"),
     Param("integral_limit", 0.005, "Clamp of |integral of e| per joint (plus conditional integration).",
           unit="rad s", range=(0.0, 10.0)),
     Param("payload_mass", 0.0, "Payload estimate at the robot's tip_link, a point mass in the controller's "
@@ -110,8 +111,8 @@ SCHEMA = (
           range=(0.0, 10.0)),
     Param("path_position_tolerance", 0.05, "Default |e| bound while a goal runs (JointTolerance 0 = this).",
           unit="rad", range=(0.0, INF), exclusive_min=True),
-    Param("path_velocity_tolerance", None, "Default |e'| bound while a goal runs; not set = no check.",
-          type="double", unit="rad/s", range=(0.0, INF), exclusive_min=True),
+    Param("path_velocity_tolerance", 0.0, "Default |e'| bound while a goal runs; 0 (the default) = no check.",
+          unit="rad/s", range=(0.0, INF)),
     Param("goal_position_tolerance", 0.01, "Default |e| bound at the end for SUCCESSFUL.", unit="rad",
           range=(0.0, INF), exclusive_min=True),
     Param("goal_velocity_tolerance", 0.05, "Default |e'| bound at the end for SUCCESSFUL.", unit="rad/s",
@@ -207,7 +208,9 @@ class CtPidControllerNode(Node):
         # Deep history, 10 s of ticks: a subscriber that stalls while the lockstep loop runs several times
         # faster than real time must not lose ticks from a reliable stream
         self.err_pub = self.create_publisher(TrackingError, "~/tracking_error", 10000)
-        latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+        # latched, depth 1: a late subscriber (``ros2 topic echo --once``) gets the latest motion's
+        # summary, not the oldest of a history; a client that wants every one subscribes before it sends
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.sum_pub = self.create_publisher(MotionSummary, "~/motion_summary", latched)
         self.diag_pub = self.create_publisher(DiagnosticArray, N.DIAGNOSTICS, 10)
@@ -323,7 +326,8 @@ class CtPidControllerNode(Node):
                 return
             self._early.pop(0)
             if self._goals.get(item.goal_id, [None, None, False])[2]:
-                self._handle([Finished(item.goal_id, item.kind, codes.CANCELED, "canceled before it started",
+                self._handle([Finished(item.goal_id, item.kind, codes.CANCELED,
+                                       "canceled by the client before it started",
                                        self.supervisor.last_t_ns or 0, item.trajectory.duration)])
             else:
                 self._handle(self.supervisor.offer(item))  # with no state yet: refused, with the reason

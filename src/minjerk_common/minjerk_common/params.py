@@ -11,6 +11,14 @@ the validated changes, it makes them take effect or returns a reason to refuse.
 
 A bad value at start-up raises :class:`ParameterError`; :func:`minjerk_common.spin.run`
 turns it into one ``[FATAL] ... cannot start: <reason>`` line.
+
+Every parameter is declared with a value, so that ``ros2 param get`` and ``ros2 param
+dump`` show what the node runs with (rclpy's GetParameters answers nothing at all when
+one name asked for is declared without a value). "Derived" or "off" is a value of its
+own, stated in the description (e.g. -1 = from natural_frequency, 0 = no check), so that
+a dump loaded back with ``--params-file`` gives the same node without pinning what was
+derived. An empty array is no such value: rcl loads ``[]`` from a params file as "not
+set", and rclpy cannot tell an empty double array from an empty byte array.
 """
 from __future__ import annotations
 
@@ -50,7 +58,10 @@ def _infer_type(default) -> str:
 
 @dataclass(frozen=True)
 class Param:
-    """One parameter. ``default=None`` (with ``type``) declares it without a value: not set."""
+    """One parameter, declared with ``default`` unless an override gives another value.
+
+    ``default`` may be a function of the values declared before it (in schema order),
+    e.g. a simulator's initial positions from its robot: then give ``type``."""
 
     name: str
     default: Any
@@ -125,6 +136,18 @@ class Param:
         return None
 
 
+def _as_kind(value, kind: str):
+    """A default as the declared type: rclpy infers a parameter's type from its value
+    (1 would declare an integer, a numpy array nothing at all)."""
+    if kind == "double":
+        return float(value)
+    if kind == "double_array":
+        return [float(x) for x in value]
+    if kind.endswith("_array"):
+        return list(value)
+    return value
+
+
 def _plain(value):
     """rclpy array values come back as array('d') / lists: make them plain tuples."""
     if value is None or isinstance(value, (bool, int, float, str)):
@@ -148,15 +171,20 @@ class ParameterSet:
         self._apply = apply
         values = {}
         for p in schema:
+            default = p.default(dict(values)) if callable(p.default) else p.default
+            if default is None or (isinstance(default, (list, tuple)) and not default):
+                raise TypeError(f"parameter {p.name} has no default value: every parameter is declared with "
+                                "one (a non-empty one for arrays)")
             try:
-                if p.default is None:
-                    node.declare_parameter(p.name, _TYPES[p.kind], p.descriptor())
-                else:
-                    node.declare_parameter(p.name, p.default, p.descriptor())
+                node.declare_parameter(p.name, _as_kind(default, p.kind), p.descriptor())
                 try:
                     values[p.name] = _plain(node.get_parameter(p.name).value)
                 except ParameterUninitializedException:
-                    values[p.name] = None
+                    raise ParameterError(
+                        f"parameter {p.name} is given without a value (an empty list [] in a params file loads "
+                        f"as not set): leave it out for its default {_plain(default)!r}") from None
+            except ParameterError:
+                raise
             except ParameterException as e:
                 raise ParameterError(f"parameter {p.name}: {e}") from None
             except Exception as e:  # rclpy raises plain exceptions for some type clashes

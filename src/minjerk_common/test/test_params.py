@@ -11,7 +11,7 @@ from minjerk_common.params import Param, ParameterError, ParameterSet
 
 SCHEMA = (
     Param("natural_frequency", 40.0, "Closed-loop pole.", unit="rad/s", range=(0.0, 500.0), exclusive_min=True),
-    Param("kp", None, "Kp per joint.", type="double_array", range=(0.0, math.inf), length=(1, 6)),
+    Param("kp", [1.0], "Kp per joint.", range=(0.0, math.inf), length=(1, 6)),
     Param("policy", "replace", "What a new goal does.", choices=("replace", "reject")),
     Param("dt", 0.001, "Step.", unit="s", range=(0.0, 1.0), exclusive_min=True, read_only=True),
     Param("names", ["a", "b"], "Joint names.", check=lambda v: None if len(set(v)) == len(v) else "names repeat"),
@@ -31,10 +31,35 @@ def make(overrides=(), apply=None, name="params_under_test"):
     return node, ParameterSet(node, SCHEMA, apply=apply)
 
 
-def test_defaults_are_the_values_in_force_and_unset_stays_none(ctx):
+def test_defaults_are_the_values_in_force_and_every_one_is_set(ctx):
     node, p = make()
-    assert p.natural_frequency == 40.0 and p.kp is None and p.policy == "replace" and p.names == ("a", "b")
+    assert p.natural_frequency == 40.0 and p.kp == (1.0,) and p.policy == "replace" and p.names == ("a", "b")
+    # what ros2 param get / dump read: every declared name has a value (none answers "not set")
+    for name in p.schema:
+        assert node.get_parameter(name).type_ != Parameter.Type.NOT_SET, name
     node.destroy_node()
+
+
+def test_a_default_can_follow_from_the_values_before_it(ctx):
+    schema = (Param("n", 3, "Joints."), Param("q0", lambda v: [0.5] * v["n"], "Start.", type="double_array"))
+    node = Node("params_derived", parameter_overrides=[Parameter("n", value=2)])
+    p = ParameterSet(node, schema)
+    assert p.q0 == (0.5, 0.5) and node.get_parameter("q0").type_ == Parameter.Type.DOUBLE_ARRAY
+    node.destroy_node()
+
+
+def test_a_parameter_without_a_value_is_a_schema_error(ctx):
+    for bad in (None, []):
+        node = Node("params_no_value")
+        with pytest.raises(TypeError, match="no default value"):
+            ParameterSet(node, (Param("x", bad, "Nothing.", type="double_array"),))
+        node.destroy_node()
+
+
+def test_an_empty_list_in_a_params_file_is_one_clear_error(ctx):
+    # rcl loads `kp: []` as a not-set value: refused at start-up, naming the default instead
+    with pytest.raises(ParameterError, match=r"kp is given without a value .*default \(1.0,\)"):
+        make([Parameter("kp", Parameter.Type.NOT_SET, None)], name="params_empty_list")
 
 
 def test_describe_shows_ranges_choices_and_read_only(ctx):

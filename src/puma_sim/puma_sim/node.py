@@ -129,10 +129,13 @@ def _whole_ns(name):
     return check
 
 
-def _path(name):
-    def check(value):
-        return f"{name} is an empty path: leave it unset for the default" if value == "" else None
-    return check
+def _robot_start(values) -> list:
+    """The default of initial_positions: where the robot of ``values["robot"]`` starts when
+    nobody says (:func:`.plant.default_positions`), declared as the value in force."""
+    try:
+        return [float(x) for x in default_positions(load_robot(values["robot"]))]
+    except RobotFileError as e:  # spin.run: one FATAL line naming the fault
+        raise ParameterError(f"parameter robot: {e}") from None
 
 
 def _robot(value):
@@ -147,17 +150,17 @@ SCHEMA = (
           "limits, actuators, default initial positions and of the URDF the plant loads and "
           "/robot_description publishes.", read_only=True, check=_robot),
     Param("profile", "realistic", "Plant profile of the sim config file.", choices=PROFILES, read_only=True),
-    Param("sim_config", None, "Plant-profile file (plain YAML, puma_sim.plant.load_sim_config); "
-          "unset = the suite's config/sim.yaml.", type="string", read_only=True, check=_path("sim_config")),
+    Param("sim_config", "", "Plant-profile file (plain YAML, puma_sim.plant.load_sim_config); "
+          "'' (the default) = the suite's config/sim.yaml.", read_only=True),
     Param("mode", "lockstep", "'lockstep': step once per /effort_command answering the current state "
           "(docs/CONVENTIONS.md); 'realtime': a wall-clock timer at 1/dt, latest torque held.",
           choices=MODES, read_only=True),
     Param("dt", 0.001, "Integration step; sim time advances by dt per step (a whole number of ns).",
           unit="s", range=(0.0, 0.1), exclusive_min=True, read_only=True, check=_whole_ns("dt")),
-    Param("initial_positions", None, "Joint positions at start, one per joint of the robot (sim joint "
-          "order, within the robot's limits), at rest; unset = the robot file's demo.start_joints, else "
-          "0 where 0 is inside a joint's limits and the middle of its range where not (puma560: all 0).",
-          type="double_array", unit="rad", read_only=True),
+    Param("initial_positions", _robot_start, "Joint positions at start, one per joint of the robot (sim "
+          "joint order, within the robot's limits), at rest; default: the robot file's demo.start_joints, "
+          "else 0 where 0 is inside a joint's limits and the middle of its range where not (puma560: all 0), "
+          "and that is the value shown.", type="double_array", unit="rad", read_only=True),
     Param("command_timeout", 0.1, "realtime: wall time without a valid command before the arm brakes "
           "(position held).", unit="s", range=(0.0, INF), exclusive_min=True),
     Param("command_max_age", 0.05, "realtime: a command stamped more than this (sim time) before the "
@@ -193,12 +196,12 @@ class PumaSimNode(Node):
             self.robot = robot = load_robot(p.robot)
         except RobotFileError as e:  # spin.run: one FATAL line naming the fault
             raise ParameterError(f"parameter robot: {e}") from None
-        config = load_sim_config(p.sim_config, p.profile)
-        q0 = default_positions(robot) if p.initial_positions is None else list(p.initial_positions)
+        config = load_sim_config(p.sim_config or None, p.profile)
+        q0 = list(p.initial_positions)
         if len(q0) != robot.n:
             raise ValueError(f"parameter initial_positions needs {robot.n} values, one per joint of "
                              f"{robot.name} ({', '.join(robot.joint_names)}), got {len(q0)} ({q0}); "
-                             "leave it unset for the robot's default")
+                             "leave it out for the robot's default")
         self.plant = Plant(robot, config, dt=p.dt, gui=p.gui)
         try:
             self.plant.reset(q0)
