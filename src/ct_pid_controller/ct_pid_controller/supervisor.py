@@ -313,7 +313,8 @@ class Supervisor:
     # ------------------------------------------------------------------- goals
     def _refuse(self, goal: Goal, code: int, reason: str) -> list:
         self.counts["refused"] += 1
-        self.log("error", f"goal {goal.goal_id or '(topic)'} refused: {reason}")
+        # a refusal answers the client's goal (its mistake, or the arm not ready), not a fault of this node
+        self.log("warn", f"goal {goal.goal_id or '(topic)'} refused: {reason}")
         return [Finished(goal.goal_id, goal.kind, code, reason, self.last_t_ns or 0,
                          goal.trajectory.duration if goal.trajectory is not None else 0.0)]
 
@@ -373,7 +374,8 @@ class Supervisor:
         ahead = self._ahead(goal.start_ns)
         for w in self.waiting[len(ahead):]:
             events += self._finish_goal(w, codes.PREEMPTED,
-                                        f"replaced by goal {goal.goal_id or '(topic)'} before it started")
+                                        f"preempted by goal {goal.goal_id or '(topic)'} at {now / NS:.6f} s "
+                                        "(sim time), before it started")
         self.waiting = ahead + [goal]
         self.counts["accepted"] += 1
         self.log("info", f"goal {goal.goal_id or '(topic)'} accepted: {goal.kind or 'unnamed'}, "
@@ -392,10 +394,12 @@ class Supervisor:
             i = ids.index(goal_id)
             g, behind = self.waiting[i], self.waiting[i + 1:]
             self.waiting = self.waiting[:i]
-            events = self._finish_goal(g, codes.CANCELED, "canceled before it started")
+            at = f"{self.last_t_ns / NS:.6f} s (sim time)" if self.last_t_ns is not None else "its start"
+            events = self._finish_goal(g, codes.CANCELED, f"canceled by the client at {at}, before it started")
             for b in behind:  # they were to continue the canceled goal: they cannot join anything now
                 events += self._finish_goal(b, codes.CANCELED, f"canceled: goal {g.goal_id or '(topic)'}, which it "
-                                                               "was to follow, was canceled before it started")
+                                                               f"was to follow, was canceled by the client at {at} "
+                                                               "before it started")
             return events
         g = self.active
         if g is None or g.goal_id != goal_id or g.stop is not None:
@@ -403,7 +407,8 @@ class Supervisor:
         d = self.controller.last_desired
         if d is None:
             self.active = None
-            return self._finish_goal(g, codes.CANCELED, "canceled")
+            return self._finish_goal(g, codes.CANCELED, f"canceled by the client at {self.last_t_ns / NS:.6f} s "
+                                                        "(sim time), before its first command")
         g.stop = plan_stop(d.q, d.qd, d.qdd, self.config.v_max, self.config.a_max, self.config.j_max)
         g.stop_t0_ns = self.last_t_ns
         self.log("info", f"goal {goal_id} canceled: stopping in {g.stop.T:.4f} s")
@@ -473,9 +478,12 @@ class Supervisor:
                 self._log_splice(p, t_ns)
             if self.active is not None:
                 old = self.active
+                by = f"goal {p.goal_id or '(topic)'} at {t_ns / NS:.6f} s (sim time)"
                 events += self._finish_goal(old, codes.CANCELED if old.stop is not None else codes.PREEMPTED,
-                                            "" if old.stop is not None else
-                                            f"replaced by goal {p.goal_id or '(topic)'}")
+                                            f"{self._canceled(old)}; its stop was cut short by {by}"
+                                            if old.stop is not None else
+                                            f"preempted by {by}, {(t_ns - old.t0_ns) / NS:.4f} s into its "
+                                            f"{old.trajectory.duration:.4f} s trajectory")
             self.stop = None
             self.active = self.waiting.pop(0)
             p.t0_ns = p.start_ns or t_ns
@@ -520,12 +528,20 @@ class Supervisor:
         self.log(level, f"goal {p.goal_id or '(topic)'} takes over at {t_ns / NS:.6f} s; desired state jumps by "
                         f"{jumps[0]:.3g} rad, {jumps[1]:.3g} rad/s, {jumps[2]:.3g} rad/s^2")
 
+    @staticmethod
+    def _canceled(g: Goal) -> str:
+        """Why a canceled goal that was running ended: when it was canceled and how it stopped."""
+        return (f"canceled by the client at {g.stop_t0_ns / NS:.6f} s (sim time), "
+                f"{(g.stop_t0_ns - g.t0_ns) / NS:.4f} s into its {g.trajectory.duration:.4f} s trajectory; "
+                f"stopped within the velocity, acceleration and jerk limits in {g.stop.T:.4f} s")
+
     def _judge(self, g: Goal, t_ns: int, tt: float, e, ed, ae) -> list:
         if g.stop is not None:  # canceled: done when at rest
             if (t_ns - g.stop_t0_ns) / NS >= g.stop.T:
                 self.active = None
                 self.controller.hold(g.stop.final_state().q)
-                return self._finish_goal(g, codes.CANCELED, "")
+                return self._finish_goal(g, codes.CANCELED, f"{self._canceled(g)}; at rest and holding at "
+                                                            f"{t_ns / NS:.6f} s")
             return []
         tol = g.tolerances
         T = g.trajectory.duration
