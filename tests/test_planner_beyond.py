@@ -212,12 +212,13 @@ def test_a_second_execute_mid_motion_is_planned_from_the_desired_state(bringup, 
     r1 = plan_motion(rclpy_node, kind="min_energy", goal_joints=q1.tolist(), duration=12.0, sample_period=0.001,
                      execute=True)
     assert r1.success, r1.message
-    assert to_ns(r1.start_stamp) == 0  # from rest: the first tick after acceptance
+    assert to_ns(r1.trajectory.header.stamp) == 0  # from rest: sent to start at the first tick after acceptance
     t1, Q1, QD1, QDD1 = arrays(r1.trajectory)
     np.testing.assert_allclose(Q1[0], HOME, atol=1e-6)
     c.wait(lambda: c.errors and c.errors[-1].trajectory_time > 3.0, 60, "the first motion at t = 3 s")
     m = c.errors[-1]
     start1 = to_ns(m.header.stamp) - int(round(m.trajectory_time * 1e9))  # the first goal's t = 0
+    assert to_ns(r1.start_stamp) == start1  # the answer names that first tick
     r2 = plan_motion(rclpy_node, kind="min_energy", goal_joints=q2.tolist(), sample_period=0.001, execute=True)
     assert r2.success, r2.message
     ts = to_ns(r2.start_stamp)

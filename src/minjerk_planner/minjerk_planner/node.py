@@ -367,8 +367,8 @@ class PlanService:
         resp.binding_limit = p.binding_limit
         if req.execute:
             set_ns(traj.header.stamp, stamp_ns)
-            resp.start_stamp = traj.header.stamp
-            ok, goal_id, text = await self._execute(traj, p.kind)
+            ok, goal_id, text, start_ns = await self._execute(traj, p.kind)
+            set_ns(resp.start_stamp, start_ns)
             resp.success, resp.goal_id = ok, goal_id
             resp.message = f"{p.message}; {text}" if p.message else text
         return resp
@@ -432,8 +432,12 @@ class PlanService:
         return q
 
     async def _execute(self, traj: JointTrajectory, kind: str):
-        """Send the goal; (success, goal_id, message) once the controller accepted or refused it
-        (protocol 1 of CONTRACTS.md: first feedback = accepted, a result before any = refused)."""
+        """Send the goal; (success, goal_id, message, start_ns) once the controller accepted or
+        refused it (protocol 1 of CONTRACTS.md: first feedback = accepted, a result before any =
+        refused). ``start_ns``: the sim time of the goal's first tick, 0 when it did not run. A
+        stamped goal starts at its stamp; a stamp-0 goal at the first tick after acceptance, which
+        the acceptance feedback cannot know: the answer waits for the next feedback (that tick's,
+        trajectory_time 0) or for the result of a goal that ended there."""
         timeout = self.owner.params.execute_timeout
         t_end = time.monotonic() + timeout
         while not self.action.server_is_ready():
@@ -442,10 +446,21 @@ class PlanService:
                                    f"{timeout:g} s: is the controller running? (not executed)")
             await self._sleep(0.05)
         answer = Future(executor=self.executor)
+        stamp_ns = to_ns(traj.header.stamp)
+        accepted = []  # the acceptance feedback's goal id, once it came
 
         def settle(*value):
             if not answer.done():
                 answer.set_result(value)
+
+        def on_feedback(fb):
+            if stamp_ns:
+                settle("accepted", fb.goal_id, stamp_ns)
+            elif not accepted:
+                accepted.append(fb.goal_id)
+            else:  # the first tick it ran: header.stamp - trajectory_time is its t = 0
+                f = fb.feedback
+                settle("accepted", fb.goal_id, to_ns(f.header.stamp) - int(round(f.trajectory_time * 1e9)))
 
         def on_goal_response(f):
             handle = f.result()
@@ -456,24 +471,29 @@ class PlanService:
                 lambda r: settle("result", handle.goal_id, r.result().result))
 
         sent = self.action.send_goal_async(ExecuteTrajectory.Goal(trajectory=traj, kind=kind),
-                                           feedback_callback=lambda fb: settle("accepted", fb.goal_id))
+                                           feedback_callback=on_feedback)
         sent.add_done_callback(on_goal_response)
         _, timer = self._after(t_end - time.monotonic(), answer, ("timeout", None))
         what, uuid, *result = await answer
         self.node.destroy_timer(timer)
         goal_id = bytes(uuid.uuid).hex() if uuid is not None else ""
         if what == "accepted":
-            return True, goal_id, f"executing: goal {goal_id} accepted by the controller"
+            return True, goal_id, f"executing: goal {goal_id} accepted by the controller", result[0]
         if what == "rejected":
-            return False, "", f"planned, but the controller rejected goal {goal_id} (not executed)"
+            return False, "", f"planned, but the controller rejected goal {goal_id} (not executed)", 0
         if what == "timeout":
             return False, goal_id, (f"planned and sent, but the controller neither accepted nor refused the goal "
-                                    f"within {timeout:g} s (it may still run it: check the goal status)")
+                                    f"within {timeout:g} s (it may still run it: check the goal status)"), 0
         result = result[0]
+        # ended before its start could be told (accepted, and over at its first tick): the summary's stamp
+        start_ns = (stamp_ns or to_ns(result.summary.header.stamp)) if accepted and result.summary.samples else 0
         if result.error_code == ExecuteTrajectory.Result.SUCCESSFUL:
-            return True, goal_id, f"executed: goal {goal_id} succeeded"
+            return True, goal_id, f"executed: goal {goal_id} succeeded", start_ns
+        if accepted:
+            return False, goal_id, (f"executed: goal {goal_id} ended {error_code_name(result.error_code)}: "
+                                    f"{result.error_string}"), start_ns
         return False, goal_id, (f"planned, but the controller refused goal {goal_id} "
-                                f"({error_code_name(result.error_code)}): {result.error_string}")
+                                f"({error_code_name(result.error_code)}): {result.error_string}"), 0
 
 
 def _given(values):
