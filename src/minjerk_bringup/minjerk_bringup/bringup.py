@@ -135,10 +135,12 @@ def defaults(cfg=None) -> dict[str, str]:
     when the command line does not say)."""
     import yaml
 
+    from .common import params_file_overrides
+
     path = (cfg or config_dir()) / "puma_sim.yaml"
-    try:
-        p = yaml.safe_load(path.read_text())["puma_sim"]["ros__parameters"]
-    except (OSError, KeyError, TypeError, yaml.YAMLError):
+    try:  # as the node reads it (/** sections too)
+        p = params_file_overrides([path], "/puma_sim")
+    except (OSError, ValueError, yaml.YAMLError):
         p = {}
     # the node's own defaults when the file does not set them (puma_sim.node.SCHEMA)
     return {"profile": str(p.get("profile", "realistic")), "mode": str(p.get("mode", "lockstep"))}

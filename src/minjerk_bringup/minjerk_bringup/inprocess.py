@@ -38,27 +38,35 @@ NS = 1_000_000_000
 COMMANDER_ID = "/ct_pid_controller#00in0pro"
 CHECKS = ("position", "velocity", "acceleration", "jerk", "effort")
 
-#: controller parameters that are not in config/controller.yaml fall back to the node's
-#: schema defaults; these are the ones whose default is "not set"
-_UNSET_DEFAULTS = {"kp": None, "kv": None, "ki": None, "path_velocity_tolerance": None}
-
 
 def _ros_parameters(name: str, node: str) -> dict:
-    import yaml
+    """What node ``/<node>`` runs with from ``config/<name>``: the file read as the node reads
+    it with ``--params-file`` (``/**`` and node-name sections, common.params_file_overrides),
+    over the node's SCHEMA defaults (a default that follows from other values, such as the
+    sim's initial positions from its robot, is left out: the engine derives it as the node does)."""
+    import importlib
 
     from puma_description import config_file
 
+    from .common import params_file_overrides
+
+    schema = importlib.import_module({"ct_pid_controller": "ct_pid_controller.node", "puma_sim": "puma_sim.node"}[node])
+    defaults = {p.name: p.default for p in schema.SCHEMA if not callable(p.default)}
     path = config_file(name)
-    try:
-        return dict(yaml.safe_load(path.read_text())[node]["ros__parameters"])
-    except (KeyError, TypeError) as e:
-        raise ValueError(f"{path}: no {node}.ros__parameters ({e})") from None
+    given = params_file_overrides([path], f"/{node}")
+    if not given:
+        raise ValueError(f"{path}: no parameters for /{node} (no {node}, /{node} or /** section)")
+    empty = sorted(k for k, v in given.items() if v is None)
+    if empty:  # as the node refuses them (minjerk_common.params)
+        raise ValueError(f"{path}: parameter {empty[0]} is given without a value (an empty list [] loads as not "
+                         "set): leave it out for its default")
+    return {**defaults, **given}
 
 
 def controller_parameters(overrides: dict | None = None) -> dict:
     """The controller's parameters as the node starts with them: config/controller.yaml
     (what the bringup passes), plus ``overrides``."""
-    p = {**_UNSET_DEFAULTS, **_ros_parameters("controller.yaml", "ct_pid_controller")}
+    p = _ros_parameters("controller.yaml", "ct_pid_controller")
     for k, v in (overrides or {}).items():
         if k not in p:
             raise ValueError(f"unknown controller parameter {k!r}; known: {sorted(p)}")
@@ -149,7 +157,7 @@ class ClosedLoop:
         self.robot = t
         self.n = t.n
         self.joint_names = list(t.joint_names)
-        self.plant_config = load_sim_config(sp.get("sim_config"), sp["profile"])
+        self.plant_config = load_sim_config(sp.get("sim_config") or None, sp["profile"])
         self.plant = Plant(t, self.plant_config, dt=sp["dt"])
         q0 = sp.get("initial_positions")
         self.plant.reset(list(q0) if q0 is not None and robot is None else default_positions(t))
