@@ -11,8 +11,10 @@
 #
 # Gains: tau = M(q) (qdd_d + Kv ed + Kp e + Ki int(e)) + h(q, qd) [+ friction].
 # From natural_frequency w, all three closed-loop poles of s^3 + Kv s^2 + Kp s + Ki
-# sit at s = -w: Kv = 3 w, Kp = 3 w^2, Ki = w^3 (1/s, 1/s^2, 1/s^3). kp/kv/ki (not set
-# here) override per joint: one value for all joints or one per joint of the robot.
+# sit at s = -w: Kv = 3 w, Kp = 3 w^2, Ki = w^3 (1/s, 1/s^2, 1/s^3). kp/kv/ki (not in
+# this file: [-1.0], a negative value = derived from w) override per joint: one value for
+# all joints or one per joint of the robot, a negative one keeping that joint's derived gain.
+# path_velocity_tolerance (not in this file): 0 = no check. `ros2 param dump` shows them all.
 ct_pid_controller:
   ros__parameters:
     start_type_description_service: false   # rclpy built-in service nobody here uses; one entity less in the wait set

@@ -13,10 +13,10 @@ puma_sim:
     start_type_description_service: false   # rclpy built-in service nobody here uses; one entity less in the wait set
     robot: puma560               # a name of config/robots (puma560, ur5, panda) or a robot file path
     profile: realistic           # ideal | realistic (a profile of config/sim.yaml)
-    # sim_config: /path/to/sim.yaml   # unset = the suite's config/sim.yaml
+    # sim_config: /path/to/sim.yaml   # default '' = the suite's config/sim.yaml
     mode: lockstep               # lockstep | realtime
     dt: 0.001                    # s, integration step (a whole number of ns)
-    # initial_positions: [...]   # rad, one per joint of the robot, at rest; unset = the robot file's
+    # initial_positions: [...]   # rad, one per joint of the robot, at rest; default (and shown) = the robot file's
     #                             # demo.start_joints, else 0 inside each joint's limits (or the middle of
     #                             # its range): puma560 all 0
     command_timeout: 0.1         # s of wall time without a valid command before the brake (realtime)
