@@ -598,8 +598,9 @@ def settings(args, parameters: dict) -> dict:
     pnoa = lambda v: None if v is None else dict(zip("pnoa", (np.asarray(x).tolist() for x in v)))  # noqa: E731
 
     profile = parameters.get("puma_sim", {}).get("profile", args.plant)
+    sim_config = parameters.get("puma_sim", {}).get("sim_config") or None  # '' = the suite's
     engine = "in-process" if getattr(args, "in_process", False) else "ros graph"
-    return {"plant": load_sim_config(profile=profile), "parameters": parameters, "mode": "lockstep",
+    return {"plant": load_sim_config(sim_config, profile), "parameters": parameters, "mode": "lockstep",
             "engine": engine, "sample_period": args.dt, "hold": args.hold, "configuration": d.configuration,
             "start_delay_s": START_DELAY_NS * 1e-9, "start_stamp": "the reset state's stamp + start_delay_s",
             "robot": {"name": robot.name, "file": robot.source, "joints": list(robot.joint_names), "ik": robot.ik},

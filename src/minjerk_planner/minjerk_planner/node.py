@@ -443,7 +443,7 @@ class PlanService:
         while not self.action.server_is_ready():
             if time.monotonic() > t_end:
                 return False, "", (f"planned, but no action server {names.EXECUTE_TRAJECTORY} after "
-                                   f"{timeout:g} s: is the controller running? (not executed)")
+                                   f"{timeout:g} s: is the controller running? (not executed)"), 0
             await self._sleep(0.05)
         answer = Future(executor=self.executor)
         stamp_ns = to_ns(traj.header.stamp)
@@ -476,6 +476,10 @@ class PlanService:
         _, timer = self._after(t_end - time.monotonic(), answer, ("timeout", None))
         what, uuid, *result = await answer
         self.node.destroy_timer(timer)
+        if what == "timeout" and accepted:  # accepted, but its first tick not seen (the sim stalled?)
+            goal_id = bytes(accepted[0].uuid).hex()
+            return True, goal_id, (f"executing: goal {goal_id} accepted by the controller; its first tick not "
+                                   f"seen within {timeout:g} s (start_stamp unknown)"), 0
         goal_id = bytes(uuid.uuid).hex() if uuid is not None else ""
         if what == "accepted":
             return True, goal_id, f"executing: goal {goal_id} accepted by the controller", result[0]
