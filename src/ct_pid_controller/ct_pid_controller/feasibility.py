@@ -124,11 +124,12 @@ def _fmt(x: float) -> str:
 
 def _arrays(names, joint_names, times, pos, vel, acc):
     from minjerk_common.joints import JointMismatch, order
+    from minjerk_common.quoting import quote_items
 
     names = [str(x) for x in names]
     unknown = [x for x in names if x not in joint_names]
     if unknown:
-        raise GoalRefused(INVALID_JOINTS, f"unknown joint names {unknown}; this controller drives "
+        raise GoalRefused(INVALID_JOINTS, f"unknown joint names {quote_items(unknown)}; this controller drives "
                                           f"{list(joint_names)}")
     try:
         idx = order(names, joint_names)

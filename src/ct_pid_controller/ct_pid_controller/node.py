@@ -42,6 +42,7 @@ import queue
 import secrets
 import sys
 import time
+import traceback
 import uuid
 from array import array
 from concurrent.futures import ThreadPoolExecutor
@@ -60,6 +61,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from minjerk_common import names as N
 from minjerk_common.joints import JointMismatch, order, pick
 from minjerk_common.params import Param, ParameterError, ParameterSet
+from minjerk_common.quoting import quote
 from minjerk_common.spin import run
 from minjerk_common.stamps import durations_to_seconds, set_ns, to_ns, to_seconds
 from minjerk_interfaces.action import ExecuteTrajectory
@@ -149,6 +151,8 @@ def trajectory_arrays(msg: JointTrajectory):
     """times (K,), positions (K, m), velocities, accelerations ((K, m) or empty) of a message;
     GoalRefused(INVALID_GOAL) when the points are ragged."""
     pts = msg.points
+    if not pts:
+        raise GoalRefused(codes.INVALID_GOAL, "the trajectory has no points")
     times = durations_to_seconds(p.time_from_start for p in pts)
     out = []
     for f in ("positions", "velocities", "accelerations"):
@@ -158,8 +162,8 @@ def trajectory_arrays(msg: JointTrajectory):
             out.append(None)
             continue
         if len(lens) > 1:
-            raise GoalRefused(codes.INVALID_GOAL, f"the points carry different numbers of {f} ({sorted(lens)}); "
-                                                  "each needs one per joint name")
+            raise GoalRefused(codes.INVALID_GOAL, f"the points carry different numbers of {f} (from {min(lens)} "
+                                                  f"to {max(lens)}); each needs one per joint name")
         out.append(np.array(rows, dtype=float).reshape(len(pts), -1))
     return times, out[0], out[1], out[2]
 
@@ -300,8 +304,12 @@ class CtPidControllerNode(Node):
                 self._checked.put(Goal(gid, t, kind, to_ns(traj.header.stamp), tol))
             except GoalRefused as e:
                 self._checked.put((gid, kind, e.code, e.reason))
-            except Exception as e:  # noqa: BLE001 - a refusal with the reason, never a lost goal
-                self._checked.put((gid, kind, codes.INVALID_GOAL, f"cannot check the goal: {type(e).__name__}: {e}"))
+            except Exception as e:  # noqa: BLE001 - a bug: refused (never a lost goal), the details logged
+                where = traceback.extract_tb(e.__traceback__)[-1]
+                self.get_logger().error(f"goal {gid}: the check failed (a bug): {type(e).__name__}: "
+                                        f"{quote(str(e), 200)} at {where.filename}:{where.lineno}")
+                self._checked.put((gid, kind, codes.INVALID_GOAL, "the controller could not check the goal "
+                                                                  "(an internal error, logged): refused"))
 
         self._worker.submit(check)
 

@@ -59,6 +59,8 @@ from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
+from minjerk_common.quoting import quote
+
 from . import feasibility as codes
 from .feasibility import GoalRefused
 from .law import Controller, NonFiniteStateError, TrackingStats
@@ -99,7 +101,7 @@ def resolve_tolerances(defaults: Tolerances, joint_names: Sequence[str], path=()
         vel = getattr(defaults, f"{label}_velocity").copy()
         for name, p, v in rows:
             if name not in names:
-                raise GoalRefused(codes.INVALID_JOINTS, f"{label}_tolerance names an unknown joint {name!r}; "
+                raise GoalRefused(codes.INVALID_JOINTS, f"{label}_tolerance names an unknown joint {quote(name)}; "
                                                         f"the joints are {names}")
             j = names.index(name)
             for arr, x in ((pos, p), (vel, v)):
@@ -376,7 +378,7 @@ class Supervisor:
                                         f"replaced by goal {goal.goal_id or '(topic)'} before it started")
         self.waiting = ahead + [goal]
         self.counts["accepted"] += 1
-        self.log("info", f"goal {goal.goal_id or '(topic)'} accepted: {goal.kind or 'unnamed'}, "
+        self.log("info", f"goal {goal.goal_id or '(topic)'} accepted: {quote(goal.kind) if goal.kind else 'unnamed'}, "
                          f"{len(goal.trajectory.times)} points, {goal.trajectory.duration:.4f} s"
                          + (f", {'accelerations' if goal.trajectory.fitted == 'velocities' else 'velocities and accelerations'}"
                             " fitted" if goal.trajectory.fitted else "")

@@ -197,3 +197,46 @@ def test_knots_microseconds_apart_with_nanosecond_times_overshoot_between_them()
     t_ns = t + np.array([0.0, 0.0, 0.5e-9])  # half a ns off: what rounding to ns can do
     e = refused(NAMES, NAMES, t_ns, pos, vel, acc, LIM_VA)
     assert "acceleration of joint_1" in e.reason
+
+
+def _message(names, points):
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    return JointTrajectory(joint_names=names, points=[
+        JointTrajectoryPoint(positions=p, time_from_start=Duration(sec=k)) for k, p in enumerate(points)])
+
+
+def _check_message(msg):
+    from ct_pid_controller.node import trajectory_arrays
+
+    times, pos, vel, acc = trajectory_arrays(msg)
+    return check_trajectory(msg.joint_names, NAMES, times, pos, vel, acc, LIM)
+
+
+@pytest.mark.parametrize("names", [NAMES, []])
+def test_an_empty_goal_is_refused_as_having_no_points(names):
+    with pytest.raises(GoalRefused) as e:
+        _check_message(_message(names, []))
+    assert e.value.code == codes.INVALID_GOAL and e.value.reason == "the trajectory has no points"
+
+
+def test_refusals_quote_a_client_s_strings_and_lists_short():
+    huge = "x" * 10**6
+    cases = [(_message([huge] + NAMES[1:], [Q0]), "(1000000 characters)"),
+             (_message(NAMES + [f"extra_{k}" for k in range(10**5)], [Q0]), "in all"),
+             (_message([NAMES[0]] * 10**5, [Q0]), "repeat"),
+             # every point a different number of positions: the counts are not listed one by one
+             (_message(NAMES, [[0.0] * k for k in range(1, 3000)]), "from 1 to 2999")]
+    for msg, words in cases:
+        with pytest.raises(GoalRefused) as e:
+            _check_message(msg)
+        assert words in e.value.reason and len(e.value.reason) < 300, e.value.reason[:300]
+
+
+def test_a_tolerance_for_a_huge_unknown_joint_is_quoted_short():
+    from ct_pid_controller.supervisor import Tolerances, resolve_tolerances
+
+    with pytest.raises(GoalRefused) as e:
+        resolve_tolerances(Tolerances(*[np.zeros(6)] * 4, 0.5), NAMES, [("y" * 10**6, 0.1, 0.1)])
+    assert e.value.code == codes.INVALID_JOINTS and len(e.value.reason) < 300

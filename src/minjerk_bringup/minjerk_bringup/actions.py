@@ -9,6 +9,11 @@
 * :class:`GoalRun` sends one ExecuteTrajectory goal and follows it by its goal id:
   accepted by the controller (first feedback, protocol 1 of CONTRACTS.md), progress
   from feedback, the result's error code and the motion's statistics.
+* :func:`server_watch` and :func:`feedback_watch` make a waiting client give up
+  (NoAnswer: exit status 3) soon after the server goes away: it has left the graph
+  for :data:`SERVER_GONE_GRACE` s, or a goal that started sent no feedback for
+  :data:`FEEDBACK_SILENCE` s of wall time (the controller sends feedback every 50 ms
+  of sim time while a goal runs; a sim or controller that died sends none).
 
 Both take ``spin(timeout)``, one turn of whatever executor the caller spins, so the
 CLI (a plain node) and ``reproduce`` (an EventsExecutor) share them.
@@ -23,6 +28,13 @@ from minjerk_common import names
 
 #: exit status of a run whose goal ended with this ExecuteTrajectory error code
 EXIT_SUCCESS, EXIT_FAILED, EXIT_NO_ANSWER = 0, 1, 3
+#: exit status after Ctrl-C (128 + SIGINT, as a shell reports it)
+EXIT_INTERRUPTED = 130
+#: s a server must stay absent from the graph before a waiting client gives up on it
+SERVER_GONE_GRACE = 1.0
+#: s of wall time without feedback from a running goal before a waiting client gives up on it:
+#: 100 feedback periods of the controller's default 20 Hz (sim time) at real-time speed
+FEEDBACK_SILENCE = 5.0
 ERROR_CODES = ("SUCCESSFUL", "INVALID_GOAL", "INVALID_JOINTS", "OLD_HEADER_TIMESTAMP", "PATH_TOLERANCE_VIOLATED",
                "GOAL_TOLERANCE_VIOLATED", "PREEMPTED", "CANCELED", "ABORTED_STATE_TIMEOUT", "ABORTED_STATE_JUMP",
                "ABORTED_BAD_STATE", "ABORTED_LOST_ARM")
@@ -135,6 +147,8 @@ class GoalRun:
     started: bool = False
     feedback: object | None = None
     feedback_count: int = 0
+    #: time.monotonic() of the latest feedback
+    last_feedback: float = 0.0
     result: object | None = None
     _handle: object | None = field(default=None, repr=False)
 
@@ -165,6 +179,7 @@ def send_goal(action_client, goal, spin, timeout: float, alive=None,
 
     def feedback(msg):
         run.started = True
+        run.last_feedback = time.monotonic()
         run.feedback = msg.feedback
         run.feedback_count += 1
         if not run.goal_id:
@@ -201,6 +216,49 @@ def cancel(run: GoalRun, spin, timeout: float = 5.0) -> None:
             spin_until(spin, fut.done, timeout, f"cancel of goal {run.goal_id}")
         except NoAnswer:
             pass
+
+
+def server_watch(ready: Callable[[], bool], what: str, grace: float = SERVER_GONE_GRACE) -> Callable[[], None]:
+    """An ``alive`` for :func:`spin_until`: NoAnswer once ``ready()`` (a client's
+    ``service_is_ready`` / ``server_is_ready``: the server is in the graph) has been false
+    for ``grace`` s after it was true once."""
+    state = {"seen": False, "gone_since": None}
+
+    def alive():
+        if ready():
+            state["seen"], state["gone_since"] = True, None
+            return
+        if not state["seen"]:
+            return  # not there yet: the caller's timeout covers a server that never comes
+        now = time.monotonic()
+        if state["gone_since"] is None:
+            state["gone_since"] = now
+        elif now - state["gone_since"] >= grace:
+            raise NoAnswer(f"{what}: the server left the graph (gone for {grace:g} s)")
+
+    return alive
+
+
+def feedback_watch(run: GoalRun, silence: float = FEEDBACK_SILENCE) -> Callable[[], None]:
+    """An ``alive`` for :func:`wait_result`: NoAnswer once a goal that started (its first
+    feedback came) has sent no feedback for ``silence`` s of wall time."""
+    def alive():
+        if run.started and run.result is None and time.monotonic() - run.last_feedback > silence:
+            raise NoAnswer(f"goal {run.goal_id}: no feedback for {silence:g} s while it runs (the controller or "
+                           "the simulator stopped?); it may have no result")
+
+    return alive
+
+
+def all_of(*checks: Callable[[], None] | None) -> Callable[[], None]:
+    """One ``alive`` that runs each of ``checks`` (None ones skipped)."""
+    checks = [c for c in checks if c is not None]
+
+    def alive():
+        for c in checks:
+            c()
+
+    return alive
 
 
 def summary_dict(s) -> dict:

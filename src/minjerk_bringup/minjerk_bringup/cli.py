@@ -13,6 +13,7 @@ import argparse
 import os
 import sys
 
+from .actions import EXIT_INTERRUPTED, FEEDBACK_SILENCE, SERVER_GONE_GRACE
 from .common import add_goal_arguments, add_robot_argument, config_dir, executable, join_vector_args
 
 
@@ -45,7 +46,10 @@ def parser() -> argparse.ArgumentParser:
                         "once the controller accepted or refused it")
     c.add_argument("--wait", action="store_true",
                    help="with --execute: plan, send the goal from here, follow it (progress from feedback) and print "
-                        "its result; exit status 0 only if it ends SUCCESSFUL")
+                        "its result. Exit status 0 if it ends SUCCESSFUL, 1 refused or failed, 3 no answer: none "
+                        f"within --timeout, or the planner or the controller left the graph for {SERVER_GONE_GRACE:g} "
+                        f"s, or the running goal sent no feedback for {FEEDBACK_SILENCE:g} s of wall time; "
+                        f"{EXIT_INTERRUPTED} on Ctrl-C (the goal is canceled)")
     c.add_argument("--omit-trajectory", action="store_true", help="leave the trajectory out of the response")
     c.add_argument("--json", action="store_true", help="print the response as JSON")
     c.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the service, for its one answer, and (with --wait) for the controller")

@@ -49,12 +49,13 @@ def call(node, req, timeout: float):
     cli = actions.service_client(node, PlanMotion, SERVICE)
     spin = lambda t: rclpy.spin_once(node, timeout_sec=t)  # noqa: E731
     deadline = time.monotonic() + timeout
+    server = actions.server_watch(cli.service_is_ready, SERVICE)
     try:
-        actions.await_service(spin, cli, timeout, probe=actions.plan_probe())
+        actions.await_service(spin, cli, timeout, probe=actions.plan_probe(), alive=server)
     except actions.NoAnswer as e:
         raise TimeoutError(f"{e}: is the planner running (./minjerk planner)?") from None
     try:
-        return actions.call_once(spin, cli, req, max(0.1, deadline - time.monotonic()))
+        return actions.call_once(spin, cli, req, max(0.1, deadline - time.monotonic()), alive=server)
     except actions.NoAnswer as e:
         raise TimeoutError(f"{e} (not sent again)") from None
 
@@ -116,7 +117,12 @@ def run(args) -> int:
     except ValueError as e:
         print(f"minjerk call: {e}", file=sys.stderr)
         return 2
-    rclpy.init()
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+
+    # Ctrl-C as KeyboardInterrupt, not rclpy's handler (which shuts the context down under a
+    # spin_once: an ExternalShutdownException traceback)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(f"minjerk_call_{int(time.time() * 1e3) % 100000}")
     try:
         refused = check_robot(node, args)
@@ -131,8 +137,9 @@ def run(args) -> int:
     except TimeoutError as e:
         print(f"minjerk call: {e}", file=sys.stderr)
         return actions.EXIT_NO_ANSWER
-    except KeyboardInterrupt:
-        return 130
+    except (KeyboardInterrupt, ExternalShutdownException):
+        print("minjerk call: interrupted", file=sys.stderr)
+        return actions.EXIT_INTERRUPTED
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

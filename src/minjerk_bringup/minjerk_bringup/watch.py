@@ -22,7 +22,8 @@ def execute_and_wait(node, req, args) -> int:
     the plan as our own ExecuteTrajectory goal and follow it by its goal id (an
     action client only gets feedback and results of the goals it sent). Exit status:
     0 = SUCCESSFUL, 1 = the planner or the controller refused or ended it otherwise,
-    3 = no answer in time. The goal is sent once."""
+    3 = no answer in time, or the action server left the graph, or the running goal sent
+    no feedback for actions.FEEDBACK_SILENCE s. The goal is sent once."""
     from rclpy.action import ActionClient
 
     from minjerk_interfaces.action import ExecuteTrajectory
@@ -39,17 +40,21 @@ def execute_and_wait(node, req, args) -> int:
         return actions.EXIT_FAILED
     progress = _Progress(resp.duration, enabled=not args.json)
     run = None
+    server = actions.server_watch(action.server_is_ready, names.EXECUTE_TRAJECTORY)
     try:
         run = actions.send_goal(action, ExecuteTrajectory.Goal(trajectory=resp.trajectory, kind=resp.kind),
-                                spin, args.timeout, on_feedback=progress)
+                                spin, args.timeout, alive=server, on_feedback=progress)
         if run.accepted_by_server:
-            # The motion runs in sim time; allow it plenty of wall time.
-            actions.wait_result(run, spin, args.timeout + 20 * resp.duration)
+            # The motion runs in sim time; allow it plenty of wall time, but not a server that is gone.
+            actions.wait_result(run, spin, args.timeout + 20 * resp.duration,
+                                alive=actions.all_of(server, actions.feedback_watch(run)))
     except actions.NoAnswer as e:
         print(f"minjerk call: {e}", file=sys.stderr)
         return actions.EXIT_NO_ANSWER
     except KeyboardInterrupt:
         if run is not None:
+            progress.close()
+            print(f"minjerk call: interrupted: canceling goal {run.goal_id}", file=sys.stderr)
             actions.cancel(run, spin)  # the goal is ours: do not leave it running
         raise
     finally:
@@ -98,7 +103,12 @@ class _Progress:
 
 
 def run_errors(args) -> int:
-    rclpy.init()
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+
+    # Ctrl-C as KeyboardInterrupt, not rclpy's handler (which shuts the context down under a
+    # spin_once: an ExternalShutdownException traceback)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(f"minjerk_errors_{int(time.time() * 1e3) % 100000}")
     latest: list[TrackingError] = []
     # Keep only the newest message: we print at our own rate, not the controller's.
@@ -125,7 +135,7 @@ def run_errors(args) -> int:
                       + " ".join(f"{x:+9.4f}" for x in e) + f"  sat {sat}")
             sys.stdout.flush()
             printed += 1
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.destroy_node()

@@ -6,9 +6,12 @@ name, or carry a different number of values than names.
 """
 from __future__ import annotations
 
+from collections import Counter
 from typing import Sequence
 
 import numpy as np
+
+from .quoting import quote_items
 
 
 class JointMismatch(ValueError):
@@ -27,12 +30,12 @@ def order(msg_names: Sequence[str], ours: Sequence[str], *, empty_means_ours: bo
     if msg_names == ours or (empty_means_ours and not msg_names):
         return None
     if len(set(msg_names)) != len(msg_names):
-        dup = sorted({n for n in msg_names if msg_names.count(n) > 1})
-        raise JointMismatch(f"joint names repeat: {dup}")
+        dup = sorted(n for n, k in Counter(msg_names).items() if k > 1)  # linear: a message may carry 10^6 names
+        raise JointMismatch(f"joint names repeat: {quote_items(dup)}")
     pos = {n: i for i, n in enumerate(msg_names)}
     missing = [n for n in ours if n not in pos]
     if missing:
-        raise JointMismatch(f"joints {missing} are missing (got {msg_names}, expected {ours})")
+        raise JointMismatch(f"joints {missing} are missing (got {quote_items(msg_names)}, expected {ours})")
     return np.fromiter((pos[n] for n in ours), dtype=np.intp, count=len(ours))
 
 

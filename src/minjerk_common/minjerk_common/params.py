@@ -22,6 +22,8 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.parameter import Parameter
 
+from .quoting import quote
+
 _TYPES = {
     "bool": Parameter.Type.BOOL, "int": Parameter.Type.INTEGER, "double": Parameter.Type.DOUBLE,
     "string": Parameter.Type.STRING, "bool_array": Parameter.Type.BOOL_ARRAY,
@@ -107,7 +109,7 @@ class Param:
         values = list(value) if self.kind.endswith("_array") else [value]
         if self.length and len(values) not in self.length:
             return (f"{self.name} needs {' or '.join(map(str, self.length))} values, got {len(values)} "
-                    f"({list(values)})")
+                    f"({quote(list(values))})")
         for v in values:
             if isinstance(v, float) and not math.isfinite(v):
                 return f"{self.name} must be finite, got {v}"
@@ -119,7 +121,7 @@ class Param:
                         f"in {'(' if self.exclusive_min else '['}{lo:g}, {hi:g}]")
                     return f"{self.name} must be {rule}{' ' + self.unit if self.unit else ''}, got {v:g}"
             if self.choices is not None and v not in self.choices:
-                return f"{self.name} must be one of {', '.join(self.choices)}, got {v!r}"
+                return f"{self.name} must be one of {', '.join(self.choices)}, got {quote(v)}"
         if self.check is not None:
             return self.check(value)
         return None

@@ -69,6 +69,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from minjerk_common import names
 from minjerk_common.joints import JointMismatch, vector_by_name
 from minjerk_common.params import Param, ParameterError, ParameterSet
+from minjerk_common.quoting import quote
 from minjerk_common.spin import run
 from minjerk_common.stamps import seconds_to_ns, set_ns, split_ns, to_ns
 from minjerk_interfaces.action import ExecuteTrajectory
@@ -319,9 +320,10 @@ class PlanService:
         if isinstance(e, PlanningError):
             resp.message = str(e)
             self.log.warning(f"{what} refused: {e}")
-        else:
-            resp.message = f"internal error: {type(e).__name__}: {e}"
-            self.log.error(f"{what} failed: {traceback.format_exc()}")
+        else:  # the frames, and the exception's text quoted short: it may hold the client's data
+            resp.message = f"internal error (logged): {type(e).__name__}: {quote(str(e), 200)}"
+            frames = "".join(traceback.format_tb(e.__traceback__))
+            self.log.error(f"{what} failed: {frames}{type(e).__name__}: {quote(str(e), 200)}")
         return resp
 
     async def _on_plan(self, req, resp):

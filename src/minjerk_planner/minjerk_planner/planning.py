@@ -59,6 +59,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from minjerk_common.quoting import quote
+
 from . import boundary, cartesian, dynamic_timing, ik, kinematics, profiles, timing
 from . import vias as via_planning
 from .cartesian import CARTESIAN_CONSTANT_VELOCITY, CARTESIAN_KINDS, CARTESIAN_MIN_ENERGY, SECTION5_KINDS
@@ -273,7 +275,7 @@ def with_breakpoints(t: np.ndarray, breaks, dt: float) -> np.ndarray:
 def _validate_common(req: MotionRequest, table):
     n = table.n
     if req.kind not in KINDS:
-        raise PlanningError(f"unknown kind {req.kind!r}; known kinds: {', '.join(KINDS)}")
+        raise PlanningError(f"unknown kind {quote(req.kind)}; known kinds: {', '.join(KINDS)}")
     dt = float(req.sample_period)
     if not np.isfinite(dt) or dt <= 0:
         raise PlanningError(f"sample period must be a positive number of seconds, got {req.sample_period}")
@@ -288,11 +290,20 @@ def _validate_common(req: MotionRequest, table):
         raise PlanningError("give either a goal pose (p, n, o, a) or goal joints, not both and not neither")
     config = ""
     if req.configuration:
+        solver = ik.for_robot(table)
         try:
-            config = ik.for_robot(table).parse_configuration(req.configuration)
-        except ValueError as e:
-            raise PlanningError(str(e)) from None
+            config = solver.parse_configuration(req.configuration)
+        except ValueError:
+            raise PlanningError(_unknown_configuration(req.configuration, solver)) from None
     return n, dt, d, q0, config
+
+
+def _unknown_configuration(value, solver) -> str:
+    if solver.numeric:
+        return (f"unknown configuration {quote(value)}; this robot has numeric IK (the solution reached by "
+                "continuation from the start), so the known ones are '' and 'nearest'")
+    return (f"unknown configuration {quote(value)}; known: {', '.join(kinematics.CONFIGURATIONS)} (in any order, "
+            "or Corke's letters such as 'run'), or '' for the solution nearest the start")
 
 
 def _goal_pose(req: MotionRequest) -> np.ndarray:
@@ -333,7 +344,7 @@ def _rows(name, value, width, what):
 def _timing(value) -> str:
     t = (value or KINEMATIC).strip().lower()
     if t not in TIMINGS:
-        raise PlanningError(f"unknown timing {value!r}; known: {', '.join(TIMINGS)} "
+        raise PlanningError(f"unknown timing {quote(value)}; known: {', '.join(TIMINGS)} "
                             "(kinematic: velocity/acceleration/jerk limits; dynamic: also the torque limits)")
     return t
 
@@ -717,7 +728,7 @@ def plan_waypoints(waypoints, table, kind: str = profiles.MIN_ENERGY, duration: 
     from .parameterize import time_parameterize
 
     if kind not in JOINT_KINDS:
-        raise PlanningError(f"unknown kind {kind!r} for a waypoint path; known: {', '.join(JOINT_KINDS)}")
+        raise PlanningError(f"unknown kind {quote(kind)} for a waypoint path; known: {', '.join(JOINT_KINDS)}")
     dt = float(sample_period)
     if not np.isfinite(dt) or dt <= 0:
         raise PlanningError(f"sample period must be a positive number of seconds, got {sample_period}")

@@ -59,9 +59,12 @@ from __future__ import annotations
 
 import math
 import time
+from collections import Counter
 from dataclasses import dataclass, fields
 
 import numpy as np
+
+from minjerk_common.quoting import quote_items
 
 MODES = ("lockstep", "realtime")
 REJECT_REASONS = ("non_finite", "length", "names")
@@ -119,11 +122,11 @@ class CommandValidator:
             return self._last_perm
         unknown = [x for x in names if x not in self._index]
         if unknown:
-            raise CommandError("names", f"unknown joint names {unknown}; the sim's joints are "
+            raise CommandError("names", f"unknown joint names {quote_items(unknown)}; the sim's joints are "
                                         f"{list(self.joint_names)}")
         if len(set(names)) != len(names):
-            dup = sorted({x for x in names if list(names).count(x) > 1})
-            raise CommandError("names", f"duplicate joint names {dup}")
+            dup = sorted(x for x, k in Counter(names).items() if k > 1)  # linear: a command may name 10^6
+            raise CommandError("names", f"duplicate joint names {quote_items(dup)}")
         if len(names) != self.n:
             missing = [x for x in self.joint_names if x not in names]
             raise CommandError("length", f"{len(names)} joints named, missing {missing}; a command "
