@@ -109,7 +109,7 @@ def test_planner_requests_and_parameters(launch, rclpy_node):
         for bad in (HUGE, "\xff", "\x1b[2J", "bogus"):
             r = ask(**{field: bad})
             assert not r.success and r.message.startswith(f"unknown {field} '"), (field, r.message[:300])
-            assert words in r.message and len(r.message) < MAX_REFUSAL, r.message
+            assert words in r.message and len(r.message) < MAX_REFUSAL, r.message[:300]
             assert "\x1b" not in r.message
     # A string field ends at its first NUL on its way through rcl (rosidl's C strings): "\x00\xff"
     # reaches the planner as "", which is the default (kinematic timing), not an unknown value.
