@@ -100,6 +100,7 @@ class _Progress:
     def close(self):
         if self.enabled and self._next:
             sys.stderr.write("\n")
+            self._next = 0.0  # once
 
 
 def run_errors(args) -> int:
