@@ -115,6 +115,18 @@ def test_planner_requests_and_parameters(launch, rclpy_node):
     # reaches the planner as "", which is the default (kinematic timing), not an unknown value.
     r = ask(timing="\x00\xff")
     assert r.success and "kinematic timing" in r.message, r.message
+    # TimeParameterize: its kind (a joint kind) and the path's joint names
+    from minjerk_interfaces.srv import TimeParameterize
+
+    tp = service_client(node, TimeParameterize, "/minjerk_planner/time_parameterize")
+    await_service(spin, tp, 30, probe=TimeParameterize.Request(), alive=planner.alive)  # an empty path: refused
+    path = [JointTrajectoryPoint(positions=(Q0 + d).tolist()) for d in (0.0, 0.1, 0.2)]
+    for fields, words in ((dict(kind=HUGE, path=JointTrajectory(joint_names=NAMES, points=path)),
+                           "known: minmax_jerk, min_energy"),
+                          (dict(path=JointTrajectory(joint_names=[HUGE] + NAMES[1:], points=path)),
+                           "(1000000 characters)")):
+        r = call_once(spin, tp, TimeParameterize.Request(**fields), 30, alive=planner.alive)
+        assert not r.success and words in r.message and len(r.message) < MAX_REFUSAL, r.message[:300]
     for bad in ("bogus", HUGE):
         res = _set(node, "minjerk_planner", default_kind=bad)
         assert not res.successful and f"default_kind must be one of {', '.join(KINDS)}, got '" in res.reason
