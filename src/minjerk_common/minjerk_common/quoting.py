@@ -55,8 +55,3 @@ def quote_items(items, limit: int = QUOTE_ITEMS) -> str:
     more = f", ... ({len(items)} in all)" if len(items) > limit else ""
     return f"[{shown}{more}]"
 
-
-def one_of(known) -> str:
-    """The known values of an enumerated field, for a refusal: ``'a', 'b' or 'c'``."""
-    known = [repr(k) for k in known]
-    return known[0] if len(known) == 1 else ", ".join(known[:-1]) + " or " + known[-1]
