@@ -54,4 +54,3 @@ def quote_items(items, limit: int = QUOTE_ITEMS) -> str:
     shown = ", ".join(quote(x) for x in items[:limit])
     more = f", ... ({len(items)} in all)" if len(items) > limit else ""
     return f"[{shown}{more}]"
-
