@@ -79,6 +79,7 @@ def single_child(a) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     from minjerk_bringup.single import make_nodes, ros_arguments
+    from minjerk_common.spin import spun_by_caller
 
     rclpy.init(args=ros_arguments(a.plant, "lockstep"))
     nodes = make_nodes()
@@ -136,7 +137,9 @@ def single_child(a) -> int:
         print(f"BENCH_MOTION {f.outcome} {start:.6f} {t:.6f}", flush=True)
     sup_.offer, sup_.tick, ctrl._finished = hooked_offer, hooked_tick, timed_finished
 
-    for node in nodes:
+    # the planner spins itself on its own thread (its coroutine services are not timed here)
+    spun = spun_by_caller(nodes)
+    for node in spun:
         nm = node.get_name()
         for sub in node.subscriptions:
             key = f"{nm}: {sub.topic_name}"
@@ -156,7 +159,7 @@ def single_child(a) -> int:
         executor = EventsExecutor()
     else:
         executor = SingleThreadedExecutor()
-    for n in nodes:
+    for n in spun:
         executor.add_node(n)
     print(f"BENCH_READY pid {os.getpid()} executor {type(executor).__name__}", flush=True)
     try:

@@ -263,6 +263,7 @@ def wait_until_controlled(b: "Bringup", stop: dict, timeout: float = 30.0) -> bo
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
     try:
         node = rclpy.create_node("_minjerk_bringup_ready", context=ctx, start_parameter_services=False)
         holder = {"id": ""}
@@ -277,6 +278,8 @@ def wait_until_controlled(b: "Bringup", stop: dict, timeout: float = 30.0) -> bo
                 return True
         return False
     finally:
+        if node is not None:  # a context shut down leaves its node on the graph until destroyed
+            node.destroy_node()
         rclpy.try_shutdown(context=ctx)
 
 

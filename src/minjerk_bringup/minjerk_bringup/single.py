@@ -1,6 +1,7 @@
-"""``./minjerk bringup --single-process``: the three nodes in one process, on one
-executor. Each node reads its own section of its params file; the command
-line's overrides are addressed to the simulator by name."""
+"""``./minjerk bringup --single-process``: the three nodes in one process, the simulator
+and the controller on one executor, the planner on its own executor thread (it spins
+itself: minjerk_planner.node). Each node reads its own section of its params file; the
+command line's overrides are addressed to the simulator by name."""
 from __future__ import annotations
 
 import os
@@ -41,7 +42,7 @@ def run_single_process(args) -> int:
     SingleThreadedExecutor with these three nodes; ``single``: the latter). Ctrl-C and
     SIGTERM end it between two callbacks (minjerk_common.spin), so no callback runs
     against a dead context and nothing prints a traceback."""
-    from minjerk_common.spin import STARTUP_ERRORS, install_stop, make_executor, spin
+    from minjerk_common.spin import STARTUP_ERRORS, install_stop, make_executor, spin, spun_by_caller
 
     d = defaults()
     plant, mode = args.plant or d["profile"], args.mode or d["mode"]
@@ -59,10 +60,12 @@ def run_single_process(args) -> int:
             print(f"minjerk bringup: cannot start: {e}")
             return 1
         executor = make_executor(args.executor)
-        for n in nodes:
+        spun = spun_by_caller(nodes)
+        for n in spun:
             executor.add_node(n)
+        own = "".join(f"; {n.get_fully_qualified_name()} on its own executor thread" for n in nodes if n not in spun)
         print(f"minjerk bringup --single-process: pid {os.getpid()}, plant {plant}, mode {mode}, one "
-              f"{type(executor).__name__}, nodes {', '.join(n.get_fully_qualified_name() for n in nodes)}; "
+              f"{type(executor).__name__}, nodes {', '.join(n.get_fully_qualified_name() for n in spun)}{own}; "
               "Ctrl-C stops")
 
         def on_error(e):  # one bad callback must not stop the other nodes

@@ -10,6 +10,11 @@ torn down in that order, so nothing runs against a dead context.
 Why ``spin_once`` in a loop: ``EventsExecutor.spin()`` (rclpy 7.1) does not return
 on a signal. The EventsExecutor dispatches an order of magnitude faster than the
 SingleThreadedExecutor (bench/bench_closed_loop.py).
+
+A node with ``spins_itself = True`` (the planner: its coroutine services need an
+executor that can defer a response) runs its own executor thread from its constructor
+until its ``close()``; it is never added to the caller's executor (adding it would take
+it off its own).
 """
 from __future__ import annotations
 
@@ -63,10 +68,20 @@ def make_executor(kind: str = "events"):
     raise ValueError(f"executor must be 'events' or 'single', got {kind!r}")
 
 
+def spun_by_caller(nodes) -> list:
+    """The nodes the caller's executor spins: all but those that spin themselves."""
+    return [n for n in nodes if not getattr(n, "spins_itself", False)]
+
+
 def spin(executor, stop: Stop, on_error: Callable[[BaseException], None] | None = None,
          period: float = 0.1) -> None:
     """Spin until a signal or an external shutdown. Exceptions raised by the executor
-    itself (not by callbacks, which guard themselves) go to ``on_error``."""
+    itself (not by callbacks, which guard themselves) go to ``on_error``. Without an
+    executor (every node spins itself) it only waits for the signal."""
+    if executor is None:
+        while not stop.is_set() and rclpy.ok():
+            stop.event.wait(period)
+        return
     while not stop.is_set() and rclpy.ok():
         try:
             executor.spin_once(timeout_sec=period)
@@ -100,13 +115,15 @@ def run(make_nodes: Callable[[], object | Sequence[object]], name: str, args=Non
                 traceback.print_exc()
             return 2
         nodes = list(made) if isinstance(made, (list, tuple)) else [made]
-        ex = make_executor(executor)
-        for n in nodes:
+        spun = spun_by_caller(nodes)
+        ex = make_executor(executor) if spun else None
+        for n in spun:
             ex.add_node(n)
         try:
             spin(ex, stop, on_error)
         finally:
-            ex.shutdown()
+            if ex is not None:
+                ex.shutdown()
         return 0
     finally:
         for n in nodes:

@@ -26,23 +26,24 @@ waypoint path (a JointTrajectory of positions only, mapped by joint name; at mos
 ``max_waypoints``, so the cost of one request is bounded) with planning.plan_waypoints,
 in the planning pool.
 
-Three nodes in one process, for reasons of the executor:
+One node, ``/minjerk_planner``, on an executor of its own: the parameters, both services,
+the ExecuteTrajectory and DesiredState clients and the on-demand ``/joint_states`` reader are
+all on it (``ros2 node info /minjerk_planner`` shows them), and no other node is made.
 
-* ``minjerk_planner`` (this class): the parameters; spun by whoever runs the node
-  (``minjerk_common.spin.run``, or ``./minjerk bringup --single-process`` with the
-  simulator and controller on the same executor).
-* ``minjerk_planner_service``: the service and the action client, on its own
-  SingleThreadedExecutor in a thread of its own. Its callback is a coroutine, so it
-  can wait for planning (done in a small thread pool) and for the controller's answer
-  without blocking anything: rclpy's EventsExecutor cannot defer a service response,
-  and a callback that blocked the caller's executor would deadlock the single-process
-  bringup, where the controller's action server waits on that same executor.
-  Requests of several clients proceed concurrently; a long plan occupies one pool
-  thread, not the service.
-* ``_minjerk_planner_joint_states``: a depth-1 raw ``/joint_states`` subscription on a
-  node no executor spins. DDS keeps the newest sample; it is taken and deserialised
-  only when a request has no start joints, so a 1 kHz state stream costs no Python
-  work; and it exists only while such requests come (see JointStateReader).
+* It spins itself (``spins_itself``): a SingleThreadedExecutor in a thread of its own,
+  whoever runs it (``minjerk_common.spin.run`` alone, or ``./minjerk bringup
+  --single-process`` beside the simulator and controller, which then leaves it off its
+  EventsExecutor). The service callbacks are coroutines in a reentrant group, so a request
+  waits for planning (done in a small thread pool) and for the controller's answer
+  without blocking anything: rclpy's EventsExecutor cannot defer a service response, and
+  a callback that blocked the single-process bringup's executor would deadlock it, the
+  controller's action server waiting on that same executor. Requests of several clients
+  proceed concurrently; a long plan occupies one pool thread, not the service. Parameter
+  changes are applied on the same thread, between two steps of a request.
+* ``/joint_states`` is a depth-1 raw subscription in a callback group no executor runs
+  (``Untaken``): DDS keeps the newest sample; it is taken and deserialised only when a
+  request has no start joints, so a 1 kHz state stream costs no Python work; and it
+  exists only while such requests come (see JointStateReader).
 """
 from __future__ import annotations
 
@@ -56,7 +57,7 @@ import warnings
 import numpy as np
 import rclpy
 from rclpy.action import ActionClient
-from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.callback_groups import CallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -164,20 +165,34 @@ def to_joint_trajectory(p, joint_names) -> JointTrajectory:
     return msg
 
 
+class Untaken(CallbackGroup):
+    """A callback group whose entities no executor runs (rclpy's executors leave out of their
+    wait set what ``can_execute`` refuses): their data wait in DDS until taken by hand."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
 class JointStateReader:
     """The newest ``/joint_states``, read on demand (see the module docstring).
 
     The subscription exists only while requests need it: even untaken, a 1 kHz stream
     costs the DDS receive path a few per cent of a core, so it is created by the first
     request without start joints and dropped after ``linger`` s without one. Used from
-    the service thread only.
+    the node's executor thread only.
     """
 
-    def __init__(self, context, joint_names, linger: float = 30.0):
+    def __init__(self, node: Node, joint_names, linger: float = 30.0):
         self.joint_names = tuple(joint_names)
         self.linger = linger
-        self.node = rclpy.create_node("_minjerk_planner_joint_states", context=context,
-                                      start_parameter_services=False, enable_rosout=False)
+        self.node = node
+        self.group = Untaken()
         self.qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
         self.sub = None
         self.last_used = 0.0
@@ -188,7 +203,7 @@ class JointStateReader:
         self.last_used = time.monotonic()
         if self.sub is None:
             self.sub = self.node.create_subscription(JointState, names.JOINT_STATES, lambda _m: None, self.qos,
-                                                     raw=True)
+                                                     callback_group=self.group, raw=True)
         while True:  # depth 1: at most one waits; drain to be sure it is the newest
             taken = self.sub.handle.take_message(self.sub.msg_type, True)
             if taken is None:
@@ -208,16 +223,17 @@ class JointStateReader:
             self.sub, self._last = None, None
 
     def close(self):
-        self.node.destroy_node()
+        if self.sub is not None:
+            self.node.destroy_subscription(self.sub)
+            self.sub = None
 
 
 class PlanService:
-    """The plan_motion service and the ExecuteTrajectory client on their own executor thread."""
+    """The planner node's services and clients, and the executor thread that spins the node."""
 
     def __init__(self, owner: "PlannerNode"):
         self.owner = owner
-        self.node = rclpy.create_node(f"{names.PLANNER_NODE}_service", context=owner.context,
-                                      start_parameter_services=False)
+        self.node = owner
         self.log = owner.get_logger()
         self.pool = concurrent.futures.ThreadPoolExecutor(PLAN_WORKERS, thread_name_prefix="minjerk_plan")
         self.executor = SingleThreadedExecutor(context=owner.context)
@@ -235,10 +251,10 @@ class PlanService:
                                                    callback_group=self.group)
         self.tp_service.send_response = self._send_response(self.tp_service.send_response)
         self.undelivered = 0  # responses the middleware gave up on, even after retries
-        self.executor.add_node(self.node)
         self.node.create_timer(5.0, owner.state.drop_if_unused, callback_group=self.group)
+        self.executor.add_node(self.node)
         self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, name="minjerk_planner_service", daemon=True)
+        self.thread = threading.Thread(target=self._spin, name="minjerk_planner_executor", daemon=True)
         self.thread.start()
 
     def _send_response(self, send, attempts: int = 5):
@@ -268,7 +284,7 @@ class PlanService:
             except Exception as e:  # noqa: BLE001 - the service must survive one bad turn
                 if self._stop.is_set() or not self.owner.context.ok():
                     break
-                self.log.error(f"plan_motion executor: {type(e).__name__}: {e}")
+                self.log.error(f"{names.PLANNER_NODE} executor: {type(e).__name__}: {e}")
 
     def close(self):
         self._stop.set()
@@ -277,7 +293,6 @@ class PlanService:
         self.executor.shutdown(timeout_sec=0)
         self.pool.shutdown(wait=False, cancel_futures=True)
         self.action.destroy()
-        self.node.destroy_node()
 
     # ------------------------------------------------------------------ awaitables
     def _in_pool(self, fn, *args) -> Future:
@@ -517,6 +532,9 @@ def _small(m: MotionRequest) -> bool:
 
 
 class PlannerNode(Node):
+    #: spun by its own executor thread (PlanService): whoever runs it must not add it to another
+    spins_itself = True
+
     def __init__(self, **kwargs):
         super().__init__(names.PLANNER_NODE, **kwargs)
         self.params = ParameterSet(self, SCHEMA)
@@ -525,7 +543,7 @@ class PlannerNode(Node):
         except (RobotFileError, OSError) as e:
             raise ParameterError(f"parameter robot {self.params.robot!r}: {e}") from None
         self.joint_names = tuple(self.table.joint_names)
-        self.state = JointStateReader(self.context, self.joint_names)
+        self.state = JointStateReader(self, self.joint_names)
         self.service = PlanService(self)
         if self.params.prebuild_section5:
             threading.Thread(target=self._prebuild_section5, name="prebuild_section5", daemon=True).start()
