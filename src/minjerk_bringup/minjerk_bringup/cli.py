@@ -60,7 +60,8 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
                    help="simulator mode (default: config/sim.yaml's)")
     b.add_argument("--single-process", action="store_true",
-                   help="run the three nodes in this process on one executor")
+                   help="run the three nodes in this process (the simulator and the controller on "
+                        "one executor, the planner on its own executor thread)")
     b.add_argument("--executor", choices=("events", "single"), default="events",
                    help="with --single-process: rclpy's EventsExecutor (default, faster) or the "
                         "SingleThreadedExecutor")

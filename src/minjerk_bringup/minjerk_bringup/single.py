@@ -37,9 +37,10 @@ def make_nodes():
 
 
 def run_single_process(args) -> int:
-    """The three nodes on one executor (``--executor events``: rclpy's EventsExecutor,
-    measured (bench_closed_loop.py) at a 24-30 us dispatch against 110-270 us for the
-    SingleThreadedExecutor with these three nodes; ``single``: the latter). Ctrl-C and
+    """The simulator and the controller on one executor (``--executor events``: rclpy's
+    EventsExecutor, measured (bench_closed_loop.py) at a 24-30 us dispatch against 110-270 us
+    for the SingleThreadedExecutor with the three nodes; ``single``: the latter), the planner
+    on its own executor thread (it spins itself). Ctrl-C and
     SIGTERM end it between two callbacks (minjerk_common.spin), so no callback runs
     against a dead context and nothing prints a traceback."""
     from minjerk_common.spin import STARTUP_ERRORS, install_stop, make_executor, spin, spun_by_caller
