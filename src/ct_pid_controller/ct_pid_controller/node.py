@@ -23,6 +23,11 @@ command and report), its model, limits and friction come from there.
 * ``/puma_sim/commander`` (std_msgs/String, transient local): when another commander holds
   the arm, the running goal ends ABORTED_LOST_ARM and nothing is commanded until the arm
   is free. Never published (a sim without the claim): the controller just commands.
+* ``/puma_sim/resets`` (sensor_msgs/JointState, transient local): the sim announces each
+  reset (the stamp of the state it made). A reset announced aborts the goal
+  (ABORTED_STATE_JUMP) and holds the new state; a position jump or a stamp going back that
+  no announcement explains within :data:`RESET_GRACE` s of wall time is a fault: the goal
+  aborts with the reason and nothing is commanded until a reset is announced.
 * ``/ct_pid_controller/desired_state`` (minjerk_interfaces/srv/DesiredState): the desired
   (q, q', q'') at a sim time from the latest tick on (0 = the latest tick), for a planner
   that splices a new goal at a stamp ahead (:meth:`.supervisor.Supervisor.desired_state`).
@@ -125,8 +130,9 @@ SCHEMA = (
           "feedforward torque may pass the robot's limits (a t_min plan touches them).", range=(0.0, 1.0)),
     Param("state_timeout", 1.0, "Wall time without /joint_states before the goal aborts and commanding stops.",
           unit="s", range=(0.0, 3600.0), exclusive_min=True, read_only=True),
-    Param("state_jump_threshold", 0.05, "A position change between consecutive states above this is a reset "
-          "of the arm: abort, hold the new position.", unit="rad", range=(0.0, 10.0), exclusive_min=True),
+    Param("state_jump_threshold", 0.05, "A position change between consecutive states above this that no "
+          "reset announced by the sim (/puma_sim/resets) explains is a fault: abort, stop commanding until a "
+          "reset.", unit="rad", range=(0.0, 10.0), exclusive_min=True),
     Param("new_trajectory_policy", "replace", "A goal arriving while one runs: replace (the old one is "
           "PREEMPTED when the new one starts) or reject (the new one is refused).", choices=POLICIES),
     Param("feedback_rate", 20.0, "Action feedback rate in sim time.", unit="Hz", range=(10.0, 1000.0)),
@@ -138,6 +144,9 @@ SCHEMA = (
 )
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+#: wall time a state jump waits for the sim's reset announcement (another topic: either may
+#: come first) before it is a fault; far above a delivery on one machine, below state_timeout
+RESET_GRACE = 0.5
 
 
 def _f64(x) -> array:
@@ -216,6 +225,9 @@ class CtPidControllerNode(Node):
         holder_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(String, N.SIM_COMMANDER, self.on_commander, holder_qos)
+        self._jump_wall = None  # wall time a pending state jump was first seen
+        self.create_subscription(JointState, N.SIM_RESETS, self.on_reset_announced, QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.action = ActionServer(self, ExecuteTrajectory, N.EXECUTE_TRAJECTORY, execute_callback=self._execute,
                                    goal_callback=lambda _goal: GoalResponse.ACCEPT,
                                    cancel_callback=self._on_cancel,
@@ -433,6 +445,11 @@ class CtPidControllerNode(Node):
             except Exception as e:  # noqa: BLE001 - a bug must not leave the arm without a command
                 self.get_logger().error(f"control tick failed: {e!r}")
                 tick = self.supervisor.bad_state(t_ns, f"internal error: {e!r}")
+        if self.supervisor.pending_jump:
+            if self._jump_wall is None:
+                self._jump_wall = self._last_state_wall
+        else:
+            self._jump_wall = None
         if tick.command is not None:
             self._command(msg.header.stamp, tick.command)
             if tick.e is not None and not tick.repeat:
@@ -486,8 +503,15 @@ class CtPidControllerNode(Node):
         self._handle(self.supervisor.commander(msg.data, self.commander_id))
         self.publish_diagnostics()
 
+    def on_reset_announced(self, msg: JointState) -> None:
+        self.supervisor.reset_announced(to_ns(msg.header.stamp))
+
     def on_watchdog(self) -> None:
         self._drain()
+        if self._jump_wall is not None and time.monotonic() - self._jump_wall > RESET_GRACE:
+            self._jump_wall = None
+            self._handle(self.supervisor.jump_unexplained())
+            self.publish_diagnostics()
         if self._last_state_wall is None:
             return
         age = time.monotonic() - self._last_state_wall
@@ -506,6 +530,7 @@ class CtPidControllerNode(Node):
             "waiting for states": (WARN, "waiting for /joint_states"),
             "stale": (ERROR, f"/joint_states older than {self.params.state_timeout} s: stopped commanding"),
             "lost": (ERROR, f"the arm is commanded by {s.lost_to!r}: stopped commanding"),
+            "state jump": (ERROR, f"{s.jump_fault}: not commanding until the simulator announces a reset"),
         }.get(mode, (OK, mode))
         if s.fault:
             st.level, st.message = ERROR, f"bad joint state, holding the last command: {s.fault}"

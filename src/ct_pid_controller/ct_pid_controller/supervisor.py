@@ -14,6 +14,9 @@ Calls and what they return:
   data and the events of this tick;
 * ``bad_state(t_ns, reason)`` -> :class:`Tick` repeating the last good command;
 * ``cancel(goal_id)``, ``state_timeout(reason)``, ``commander(holder)`` -> events;
+* ``reset_announced(t_ns)``: the simulator announced a reset whose state has stamp ``t_ns``;
+  ``jump_unexplained()`` -> events: a pending jump no announcement explained (the node
+  calls it after a grace of wall time);
 * ``desired_state(t_ns)`` -> :class:`DesiredQuery`: the desired (q, q', q'') at a sim time
   from the latest tick on, of what will run then as far as it is known now (the running
   goal, its stop or the hold, or a waiting goal from its start stamp on). A planner
@@ -42,8 +45,11 @@ it *runs*; it ends
   (:mod:`.stopping`: the shortest stop within v/a/j, continuous desired acceleration);
   the result comes when it is at rest (a waiting goal ends at once);
 * ABORTED_STATE_TIMEOUT (no states: nothing is commanded until states come back, then
-  the arm holds where it is), ABORTED_STATE_JUMP (a stamp going back or a position
-  jump, e.g. a sim reset: hold the new position), ABORTED_BAD_STATE (a non-finite or
+  the arm holds where it is), ABORTED_STATE_JUMP (a reset the simulator announced:
+  hold the new state; or a stamp going back or a position jump no announced reset
+  explains: nothing is commanded for that state while a grace for the announcement
+  runs, then it is a fault: abort with the reason, command nothing (the lockstep sim
+  stands still, the realtime sim brakes) until an announced reset), ABORTED_BAD_STATE (a non-finite or
   incomplete state: the last good command is repeated, then hold), ABORTED_LOST_ARM
   (the sim's commander became someone else: nothing is commanded until the arm is free,
   then hold where it is).
@@ -231,6 +237,9 @@ class Supervisor:
         self.stale = False
         self.lost_to = ""  # the commander that holds the arm when it is not us
         self.fault = ""
+        self.jump_fault = ""  # an unexplained state jump: nothing is commanded until an announced reset
+        self.pending_jump = ""  # a jump waiting for its announcement (the node times the grace)
+        self._announced: list[int] = []  # stamps of announced resets not yet seen in a state
         self._reset_next = True
         self._last_feedback_ns = None
         self.counts = {"accepted": 0, "refused": 0, "succeeded": 0, "preempted": 0, "canceled": 0,
@@ -246,6 +255,8 @@ class Supervisor:
     def mode(self) -> str:
         if self.lost_to:
             return "lost"
+        if self.jump_fault:
+            return "state jump"
         if self.stale:
             return "stale"
         if self.last_t_ns is None:
@@ -329,6 +340,8 @@ class Supervisor:
                                                               "not by this controller")
         if self.fault:
             return self._refuse(goal, codes.INVALID_GOAL, f"the joint states are faulty ({self.fault})")
+        if self.jump_fault or self.pending_jump:
+            return self._refuse(goal, codes.ABORTED_STATE_JUMP, self.jump_fault or self.pending_jump)
         now = self.last_t_ns
         if goal.start_ns and goal.start_ns <= now:
             return self._refuse(goal, codes.OLD_HEADER_TIMESTAMP,
@@ -453,12 +466,33 @@ class Supervisor:
             step = (q - self.last_q).tolist()
             jump = max(max(step), -min(step))  # max |step|, without two more numpy calls
         back = self.last_t_ns is not None and t_ns < self.last_t_ns
-        if self._reset_next or back or jump > self.config.jump_threshold:
+        announced = [r for r in self._announced if r <= t_ns] if self._announced else None
+        if announced:  # a reset the simulator announced: abort, hold the new state
+            self._announced = [r for r in self._announced if r > t_ns]
             if not self._reset_next:
-                why = (f"the state stamp went back from {self.last_t_ns / NS:.6f} to {t_ns / NS:.6f} s" if back
-                       else f"the position jumped by {jump:.4g} rad between two states (a reset?)")
+                why = f"the simulator was reset (state at {announced[-1] / NS:.6f} s)"
                 events += self._abort_all(codes.ABORTED_STATE_JUMP, why)
-                self.log("warn", f"{why}: holding the new position")
+                if self.jump_fault or self.pending_jump:
+                    self.log("info", f"{why}: the state jump fault is cleared")
+                self.log("warn", f"{why}: holding the new state")
+            self._reset_next = True
+            self.jump_fault = self.pending_jump = ""
+        elif self.jump_fault:
+            self.last_q, self.last_qd = q, qd
+            return Tick(t_ns, None)
+        elif not self._reset_next and (back or jump > self.config.jump_threshold):
+            # neither our command nor an announced reset explains it: not a new set point
+            if back:
+                why = f"the state stamp went back from {self.last_t_ns / NS:.6f} to {t_ns / NS:.6f} s"
+            else:
+                j = int(np.argmax(np.abs(q - self.last_q)))
+                why = (f"the position of joint {j + 1} jumped by {jump:.4g} rad between two states "
+                       f"(at {t_ns / NS:.6f} s)")
+            if not self.pending_jump:
+                self.log("warn", f"{why}, and no reset was announced: not commanding while waiting for one")
+            self.pending_jump = f"{why} and the simulator announced no reset"
+            return Tick(t_ns, None)  # last_q stays: the next state is judged against the good one
+        if self._reset_next:
             self.stop = None
             self.controller.reset(q)
             self._reset_next = False
@@ -583,6 +617,21 @@ class Supervisor:
         self._reset_next = True
         self.log("error", f"{reason}: stopped commanding")
         return self._abort_all(codes.ABORTED_STATE_TIMEOUT, reason)
+
+    def reset_announced(self, t_ns: int) -> None:
+        """The simulator announced a reset; its state has stamp ``t_ns`` (/puma_sim/resets)."""
+        if int(t_ns) not in self._announced:
+            self._announced = (self._announced + [int(t_ns)])[-100:]
+
+    def jump_unexplained(self) -> list:
+        """The grace for a pending jump's announcement ran out: a fault. Abort with the reason;
+        nothing is commanded until an announced reset."""
+        if not self.pending_jump:
+            return []
+        self.jump_fault = f"{self.pending_jump}: a fault (the arm moved by something else than this controller)"
+        self.pending_jump = ""
+        self.log("error", f"{self.jump_fault}; not commanding until the simulator announces a reset")
+        return self._abort_all(codes.ABORTED_STATE_JUMP, self.jump_fault + "; not commanding until a reset")
 
     def commander(self, holder: str, ours: str) -> list:
         """The sim's commander changed to ``holder`` ("" = free)."""

@@ -225,21 +225,53 @@ def test_stale_state_aborts_stops_commanding_then_holds_the_new_position():
     np.testing.assert_allclose(tk.desired.q, q_new)
 
 
-def test_state_jump_aborts_and_holds_the_new_position():
+def test_an_announced_reset_aborts_and_holds_the_new_state_in_either_order():
+    for first in ("announcement", "state"):
+        sup = make()
+        arm = started(sup)
+        sup.offer(Goal("j", planned(Q0, Q0 + 0.3, duration=1.0)))
+        arm.run(50)
+        arm.q = Q0 - 0.5  # a sim reset: its state has the next stamp
+        if first == "announcement":
+            sup.reset_announced(arm.t + MS)
+            ev = arm.run(1, follow=False)
+        else:  # the state came first: nothing is commanded for it while the announcement is awaited
+            ev = arm.run(1, follow=False)
+            assert arm.ticks[-1].command is None and not finished(ev) and sup.pending_jump
+            sup.reset_announced(arm.t)
+            arm.t -= MS  # the lockstep sim re-publishes the unanswered state
+            ev = arm.run(1, follow=False)
+        f = finished(ev)[0]
+        assert f.code == codes.ABORTED_STATE_JUMP and "the simulator was reset" in f.reason, f.reason
+        assert arm.ticks[-1].command is not None and not sup.pending_jump and not sup.jump_fault
+        np.testing.assert_allclose(arm.ticks[-1].desired.q, Q0 - 0.5)
+        assert sup.mode == "holding"
+
+
+def test_an_unexplained_state_jump_is_a_fault_not_a_new_set_point():
     sup = make()
     arm = started(sup)
     sup.offer(Goal("j", planned(Q0, Q0 + 0.3, duration=1.0)))
     arm.run(50)
-    arm.q = Q0 - 0.5  # a sim reset
-    ev = arm.run(1, follow=False)
-    f = finished(ev)[0]
-    assert f.code == codes.ABORTED_STATE_JUMP and "jumped" in f.reason
-    np.testing.assert_allclose(arm.ticks[-1].desired.q, Q0 - 0.5)
-    # a stamp going backwards is a reset too
-    sup.offer(Goal("k", planned(Q0 - 0.5, Q0 - 0.4)))
+    arm.q = arm.q + np.array([0, 0.5, 0, 0, 0, 0])  # moved by something else, no reset announced
+    ev = arm.run(3, follow=False)
+    assert not finished(ev) and all(t.command is None for t in arm.ticks[-3:]), "nothing commanded meanwhile"
+    f = finished(sup.jump_unexplained())[0]  # the node calls it when the grace ran out
+    assert f.code == codes.ABORTED_STATE_JUMP and "joint 2 jumped" in f.reason and "no reset" in f.reason, f.reason
+    assert sup.mode == "state jump"
+    ev = arm.run(20, follow=False)
+    assert all(t.command is None for t in arm.ticks[-20:]), "no command, no hold at the jumped position"
+    r = finished(sup.offer(Goal("k", planned(arm.q, arm.q + 0.1))))[0]
+    assert r.code == codes.ABORTED_STATE_JUMP and "no reset" in r.reason
+    # an announced reset clears it: hold the new state
+    sup.reset_announced(arm.t + MS)
+    arm.run(1, follow=False)
+    assert arm.ticks[-1].command is not None and sup.mode == "holding"
+    np.testing.assert_allclose(arm.ticks[-1].desired.q, arm.q)
+    # a stamp going back, unannounced, is a jump too
     arm.run(10)
     tk = sup.tick(arm.t - 5 * MS, arm.q, arm.qd)
-    assert finished(tk.events)[0].code == codes.ABORTED_STATE_JUMP
+    assert tk.command is None and "went back" in sup.pending_jump
 
 
 def test_nan_state_repeats_the_last_good_command_and_aborts():

@@ -22,6 +22,9 @@ SIM_RESET = f"/{SIM_NODE}/reset"
 SIM_COMMANDER = f"/{SIM_NODE}/commander"
 #: frees the arm for another commander (std_srvs/Trigger)
 SIM_RELEASE = f"/{SIM_NODE}/release"
+#: every reset of the sim, and its start-up state (sensor_msgs/JointState, transient local, depth 10):
+#: header.stamp = the stamp of the state the reset made, position = its positions
+SIM_RESETS = f"/{SIM_NODE}/resets"
 
 EXECUTE_TRAJECTORY = f"/{CONTROLLER_NODE}/execute_trajectory"
 CONTROLLER_TRAJECTORY = f"/{CONTROLLER_NODE}/joint_trajectory"

@@ -37,6 +37,10 @@ Publishes
     rejected/ignored/late/missing commands, overruns, limit hits, faults).
     ``/puma_sim/commander`` (std_msgs/String, reliable, transient local, depth 1):
     the id of the commander holding the arm ("" = free), on every change.
+    ``/puma_sim/resets`` (sensor_msgs/JointState, reliable, transient local, depth 10):
+    every reset (and the start-up state, the first "reset"): ``header.stamp`` = the
+    stamp of the state the reset made, ``position`` = its positions. A controller
+    tells a reset from a state jump by it instead of guessing.
 Services
     ``~/reset`` (minjerk_interfaces/srv/Reset): the arm at the given positions
     (one per joint, sim joint order, finite, within the robot's limits), at rest.
@@ -48,8 +52,13 @@ Services
 One commander (docs/CONVENTIONS.md; ``stepping`` decides): each command carries
 its commander id in ``header.frame_id``; the first valid one claims the arm, any
 other id (or none) is refused, counted and reported at WARN on /diagnostics
-naming it. Not authentication: it keeps a second well-meaning commander off the
-arm; SROS2 (DDS security) is what keeps a hostile one off.
+naming it. The claim is bound to the writer that sent it (its endpoint GID in the
+graph), and a command with the holder's id must continue that writer's publication
+sequence: a copy of the id from another process is refused and reported at ERROR
+with its node and GID (``SimStepper.graph``). The graph is queried when the number
+of matched writers changes (a matched-event callback) or a command shows a count
+the last query did not, never per command; per command the node reads the
+sequence number from the message info and the matched count (under a microsecond).
 
 Parameters: the ``SCHEMA`` below (``minjerk_common.params``), loaded from
 ``config/puma_sim.yaml``. What shapes the plant (robot, dt, profile, sim_config, mode,
@@ -97,6 +106,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -221,6 +231,8 @@ class PumaSimNode(Node):
         self._desc_pub = self.create_publisher(String, names.ROBOT_DESCRIPTION, latched)
         self._diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, reliable)
         self._commander_pub = self.create_publisher(String, names.SIM_COMMANDER, latched)
+        self._resets_pub = self.create_publisher(JointState, names.SIM_RESETS, QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._js = JointState()
         self._js.name = list(self.joint_names)
         self._stamp = self._js.header.stamp
@@ -234,7 +246,14 @@ class PumaSimNode(Node):
         self._published_holder: str | None = None
         self._republish_period = p.lockstep_republish_period
 
-        self.create_subscription(JointState, names.EFFORT_COMMAND, self._on_command, reliable)
+        self._graph_count = -1
+        self._graph_wall = -INF
+        self._cmd_sub = self.create_subscription(
+            JointState, names.EFFORT_COMMAND, self._on_command, reliable,
+            event_callbacks=SubscriptionEventCallbacks(matched=lambda _info: self._refresh_writers()))
+        # the writer's sequence number comes with the message info. rclpy 7.1's EventsExecutor hands
+        # a (msg, info) tuple as one argument; the callback takes either form (see _on_command)
+        self._cmd_sub._callback_type = self._cmd_sub.CallbackType.WithMessageInfo
         self.create_service(Reset, names.SIM_RESET, self._on_reset)
         self.create_service(Trigger, names.SIM_RELEASE, self._on_release)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -247,6 +266,7 @@ class PumaSimNode(Node):
 
         self._desc_pub.publish(String(data=robot.urdf_text))
         self._publish_commander()
+        self._announce_reset()
         self._publish_state(time.monotonic())
         self._publish_diagnostics()
         self.get_logger().info(
@@ -313,6 +333,26 @@ class PumaSimNode(Node):
             self._commander_pub.publish(String(data=holder))
             self._published_holder = holder
 
+    def _announce_reset(self) -> None:
+        """The state a reset (or the start-up) made, on the latched /puma_sim/resets."""
+        st = self.stepper.state
+        m = JointState(name=list(self.joint_names))
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(self.stepper.stamp_ns, NS)
+        m.position, m.velocity = array("d", st.q.tobytes()), array("d", st.qd.tobytes())
+        self._resets_pub.publish(m)
+
+    def _refresh_writers(self) -> None:
+        """The command topic's writers as the graph shows them -> the stepper (not per command)."""
+        try:
+            infos = self.get_publishers_info_by_topic(names.EFFORT_COMMAND)
+            writers = [((i.node_namespace.rstrip("/") + "/" + i.node_name), bytes(i.endpoint_gid).hex())
+                       for i in infos]
+            self._graph_count = len(writers)
+            self._graph_wall = time.monotonic()
+            self.stepper.graph(writers)
+        except Exception as e:  # noqa: BLE001 - a graph query must not take the node down
+            self.get_logger().error(f"graph query of {names.EFFORT_COMMAND}: {e!r}", throttle_duration_sec=5.0)
+
     def _publish_diagnostics(self) -> None:
         level, message, values = self.stepper.diagnostics(time.monotonic())
         sec, nsec = divmod(self.stepper.stamp_ns, NS)
@@ -347,12 +387,21 @@ class PumaSimNode(Node):
 
     # ------------------------------------------------------------------ callbacks
 
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, msg, info=None) -> None:
         try:
+            if info is None and isinstance(msg, tuple):
+                msg, info = msg     # the EventsExecutor's form
             now = time.monotonic()
+            seq = writers = None
+            if info is not None:
+                seq = info["publication_sequence_number"]
+                writers = self._cmd_sub.get_publisher_count()
+                # the graph lags the match (a node's name comes later): ask again, at most every 20 ms
+                if (writers != self._graph_count or not self.stepper.holder) and now - self._graph_wall > 0.02:
+                    self._refresh_writers()
             s = msg.header.stamp
             self._after(self.stepper.command(msg.name, msg.effort, to_ns(s), now,
-                                             commander=msg.header.frame_id), now)
+                                             commander=msg.header.frame_id, seq=seq, writers=writers), now)
         except Exception as e:  # noqa: BLE001
             self._fault("effort_command callback", e)
 
@@ -378,6 +427,8 @@ class PumaSimNode(Node):
 
     def _on_diag_timer(self) -> None:
         try:
+            if any(n.endswith("_NODE_NAME_UNKNOWN_") for n, _ in self.stepper.writers):
+                self._refresh_writers()     # the graph did not know a writer's node yet
             self._publish_diagnostics()
         except Exception as e:  # noqa: BLE001
             self.get_logger().error(f"diagnostics: {e!r}", throttle_duration_sec=5.0)
@@ -389,6 +440,7 @@ class PumaSimNode(Node):
             response.success, response.message = bool(ok), message
             if ok:
                 self._publish_commander()
+                self._announce_reset()  # before the state, so that it is known when the state comes
                 self._publish_state(now)
                 self._publish_diagnostics()
         except Exception as e:  # noqa: BLE001

@@ -45,8 +45,30 @@ or with no id, are refused (``foreign_commands`` / ``anonymous_commands``, by id
 ``foreign_ids``), logged (throttled) and reported at WARN in the next
 diagnostics, naming the ids. ``holder`` is the id in force ("" = free); the node
 publishes it whenever it changes. This keeps a second, honest-but-wrong commander
-(a forgotten script, a second controller) off the arm and makes it visible; it
-does not authenticate anyone: any process on the graph may copy the holder's id.
+(a forgotten script, a second controller) off the arm and makes it visible.
+
+The claim is bound to the writer, not to the string (the id is public: the node
+publishes it). The node tells the stepper what the graph knows about the writers
+of the command topic (``graph(writers)``: (node, GID) pairs, refreshed whenever the
+number of matched writers changes, never per command) and, per command, the
+writer's publication sequence number and the number of matched writers (both come
+with the message, no graph query). At the claim the writer is identified (the only
+writer of the topic, or the one writer whose node the id names) and its GID becomes
+``holder_gid``; when it cannot be (``unbound_claims``, WARN) the claim is bound to the
+sequence alone (no gap allowed, no writer to name). From then on a
+command with the holder's id is applied only if it continues the holder writer's
+sequence (``seq == last + 1``; a gap forward only while that writer is the topic's
+only one, e.g. samples a slow reader lost). A command with the holder's id whose
+sequence number lies far behind (more than ``SEQ_WINDOW``) is another writer's copy:
+refused, counted (``copied_commands``), logged and reported at ERROR with the
+other writers' nodes and GIDs (``intruders``). A number at or just behind the
+head (a number seen twice) or a gap while other writers are on the topic cannot be
+told apart from the holder's: the stepper **holds** (``hijack``, counted in
+``hijack_holds``): no command is applied (lockstep: sim time stands still;
+realtime: the brake holds the position) until the graph shows the holder's writer
+as the only one again, a release or a reset. No copied command is ever applied;
+at worst the arm stands still. Commands given without a sequence number (the
+in-process engine) skip this check.
 
 Watchdog
 --------
@@ -66,6 +88,9 @@ import numpy as np
 MODES = ("lockstep", "realtime")
 REJECT_REASONS = ("non_finite", "length", "names")
 NS = 1_000_000_000
+#: a holder-id command whose sequence number lies this far or farther behind the holder's is
+#: another writer's copy; nearer it could be the holder's own (a number seen twice): hold
+SEQ_WINDOW = 64
 
 # Diagnostic levels (diagnostic_msgs/DiagnosticStatus OK, WARN, ERROR).
 OK, WARN, ERROR = 0, 1, 2
@@ -199,6 +224,9 @@ class Counters:
     stale_commands: int = 0         # realtime, refused: stamp older than command_max_age, or ahead
     claims: int = 0                 # times a commander claimed the arm
     releases: int = 0               # times the arm was freed (release or reset) while held
+    copied_commands: int = 0        # refused: the holder's id from another writer (sequence far behind)
+    hijack_holds: int = 0           # times the arm was held: a holder-id command not told apart
+    unbound_claims: int = 0         # claims whose writer the graph could not identify (sequence-bound only)
 
     @property
     def rejected_commands(self) -> int:
@@ -273,6 +301,13 @@ class SimStepper:
         self._started_wall = clock()
         self._last_applied_wall: float | None = None
         self._watchdog_said = False
+        self.holder_gid = ""            # the writer the claim is bound to (graph endpoint GID, hex)
+        self.holder_node = ""
+        self.writers: tuple = ()        # (node, gid) of every writer of the command topic (the graph)
+        self._seq: int | None = None    # the holder writer's last sequence number
+        self.hijack = ""                # why commands are held ("" = not held)
+        self.intruders: dict[str, list] = {}    # gid -> [node, copied commands]
+        self._intruder_window = False
         if not self.lockstep:
             self._engage_brake("waiting for the first command", count=False)
 
@@ -360,12 +395,15 @@ class SimStepper:
         return self._brake_step(now)
 
     def command(self, names, efforts, stamp_ns: int, now: float | None = None,
-                commander: str = "", *, checked: bool = False) -> bool:
+                commander: str = "", *, checked: bool = False, seq: int | None = None,
+                writers: int | None = None) -> bool:
         """Handle one effort command from ``commander`` (its id); True when the state advanced.
 
         ``checked=True``: ``efforts`` is already an ``(n,)`` float array of finite values in
         the plant's joint order, handed over (the in-process engine's controller made it);
         the validator is skipped. The node, whose commands come from the graph, never says so.
+        ``seq``: the writer's publication sequence number, ``writers``: the number of writers
+        matched on the command topic when it arrived (the node gives both; see "One commander").
         """
         now = self.clock() if now is None else now
         if checked:
@@ -379,6 +417,8 @@ class SimStepper:
         if not commander or (self.holder and commander != self.holder):
             self._refuse_commander(commander, now)
             return False
+        if seq is not None and self.holder and not self._continues(seq, writers, now):
+            return False
         if self.lockstep:
             if stamp_ns != self.stamp_ns:
                 self.counters.ignored_commands += 1
@@ -386,7 +426,8 @@ class SimStepper:
                                          f"state is {self.stamp_ns / NS:.9f} s "
                                          f"({self.counters.ignored_commands} ignored so far)", now)
                 return False
-            self._claim(commander, now)
+            if not self._claim(commander, now, seq, writers):
+                return False
             self.counters.accepted_commands += 1
             self._applied(now)
             advanced, ok = self._step(tau, now)
@@ -402,7 +443,8 @@ class SimStepper:
                                      f"{self.command_max_age:g} s or ahead of it are refused "
                                      f"({self.counters.stale_commands} so far)", now)
             return False
-        self._claim(commander, now)
+        if not self._claim(commander, now, seq, writers):
+            return False
         self.counters.accepted_commands += 1
         if age_ns > 0:
             self.counters.late_commands += 1
@@ -413,13 +455,113 @@ class SimStepper:
         self._release_brake(now)
         return False
 
-    def _claim(self, commander: str, now) -> None:
+    # ------------------------------------------------------------------ the claim's writer
+
+    def graph(self, writers, now: float | None = None) -> None:
+        """What the graph says about the command topic's writers: (node, gid) pairs.
+
+        The node calls it when the number of matched writers changes (and when a command
+        shows a count the last report did not), never per command.
+        """
+        now = self.clock() if now is None else now
+        self.writers = tuple((str(node), str(gid)) for node, gid in writers)
+        gids = [g for _, g in self.writers]
+        if self.holder and self.holder_gid and self.holder_gid not in gids:
+            self._say("holder_gone", WARN, f"the writer of {self.holder} ({self.holder_node}, gid "
+                                           f"{self.holder_gid}) has left the graph; the arm stays held by it "
+                                           "(release or reset to free it)", now)
+        if self.hijack and gids == [self.holder_gid]:
+            self._say("hijack_end", OK, f"the holder's writer is the only one again: commands from {self.holder} "
+                                        f"resume (was held: {self.hijack})", now)
+            self.hijack = ""
+            self._seq = None    # re-synchronised by the next command, which only the holder can send now
+
+    def others(self) -> list:
+        """The command topic's writers other than the holder's, as the graph shows them."""
+        return [w for w in self.writers if w[1] != self.holder_gid]
+
+    def _suspects(self) -> str:
+        others = self.others()
+        if not others:
+            return "a writer the graph does not show yet"
+        return ", ".join(f"node {n} (gid {g})" for n, g in others)
+
+    def _exclusive(self, writers) -> bool:
+        return writers == 1 and len(self.writers) == 1 and self.writers[0][1] == self.holder_gid
+
+    def _continues(self, seq: int, writers, now) -> bool:
+        """Whether a command with the holder's id comes from the holder's writer (see "One commander")."""
+        if self.hijack:
+            return False
+        last = self._seq
+        if last is None:            # just re-synchronised (or claimed without a number)
+            if self._exclusive(writers):
+                self._seq = seq
+                return True
+            self._hold(f"a command with the holder's id while {writers} writers are on the topic and no "
+                       "sequence number of the holder's is known", now)
+            return False
+        if seq == last + 1 or (seq > last + 1 and self._exclusive(writers)):
+            self._seq = seq
+            return True
+        if seq <= last - SEQ_WINDOW:
+            self.counters.copied_commands += 1
+            self._intruder_window = True
+            for node, gid in self.others():
+                self.intruders[gid] = [node, self.intruders.get(gid, [node, 0])[1] + 1]
+            self._say("copied", ERROR, f"refused a command with the holder's id {self.holder} from another writer "
+                                       f"(its sequence number {seq} lies behind the holder's {last}): "
+                                       f"{self._suspects()}; the holder's writer is {self.holder_node} (gid "
+                                       f"{self.holder_gid}) ({self.counters.copied_commands} copies refused so far)",
+                      now)
+            return False
+        what = ("a sequence number seen twice" if seq <= last else
+                f"a gap in the sequence ({last} -> {seq}) while other writers are on the topic")
+        self._hold(f"a command with the holder's id that cannot be told apart from the holder's: {what}; "
+                   f"other writers: {self._suspects()}", now)
+        return False
+
+    def _hold(self, why: str, now) -> None:
+        self.hijack = why
+        self.counters.hijack_holds += 1
+        self._intruder_window = True
+        for node, gid in self.others():
+            self.intruders.setdefault(gid, [node, 0])
+        then = "sim time stands still" if self.lockstep else "the brake holds the position"
+        self._say("hijack", ERROR, f"holding the arm: {why}; no command is applied ({then}) until the holder's "
+                                   "writer is the only one again, a release or a reset", now)
+        if not self.lockstep:
+            self._tau_hold = None
+            self._engage_brake(f"hijack: {why}")
+
+    def _claim(self, commander: str, now, seq=None, writers=None) -> bool:
+        """Claim a free arm for ``commander`` (True: it holds it)."""
         if self.holder:
-            return
+            return True
+        gid = node = ""
+        if seq is not None:     # from the graph: bind the claim to the writer that sent it
+            cands = list(self.writers)
+            if len(cands) > 1:
+                cands = [w for w in cands if w[0] == commander.split("#", 1)[0]]
+            if writers == len(self.writers) and len(cands) == 1:
+                node, gid = cands[0]
+            else:
+                # still held by its sequence (every command must continue it), but no writer to
+                # name and no gap allowed
+                self.counters.unbound_claims += 1
+                shown = ", ".join(f"{n} (gid {g})" for n, g in self.writers) or "none"
+                self._say("unbound", WARN, f"the claim of {commander} is bound to its writer's sequence only: "
+                                           f"cannot tell which writer sent it ({writers} writers matched, the "
+                                           f"graph shows: {shown}; an id that names its sending node can be "
+                                           "bound)", now)
         self.holder = self.last_commander = commander
+        self.holder_gid, self.holder_node, self._seq = gid, node, seq
         self.counters.claims += 1
-        self._say(("claim", commander), OK, f"{commander} holds the arm: commands from any other id "
-                                            "are refused until a release or a reset", now)
+        self._say(("claim", commander), OK, f"{commander} holds the arm"
+                                            + (f" (writer {node}, gid {gid})" if gid else "")
+                                            + ": commands from any other id or writer are refused until a release "
+                                              "or a reset", now)
+        return True
 
     def _refuse_commander(self, commander: str, now) -> None:
         c = self.counters
@@ -446,7 +588,8 @@ class SimStepper:
         if not self.holder:
             return True, "the arm was free"
         was = self.holder
-        self.holder = ""
+        self.holder = self.holder_gid = self.holder_node = self.hijack = ""
+        self._seq = None
         self.counters.releases += 1
         msg = f"{was} released the arm ({why}); the next valid command claims it"
         self._say(("release", why), OK, msg, now)
@@ -563,7 +706,10 @@ class SimStepper:
     def diagnostics(self, now: float | None = None) -> tuple[int, str, list]:
         """(level, message, [(key, value-string), ...]) for one DiagnosticStatus.
 
-        Level: ERROR while braked after a fault; WARN while braked otherwise, while
+        Level: ERROR while braked after a fault, while holding against a command that
+        cannot be told apart from the holder's, or when copies of the holder's id came
+        from other writers since the previous report (naming their nodes and GIDs);
+        WARN while braked otherwise, while
         a joint is at a limit, while the lockstep watchdog sees no commands, or if
         commands were rejected or refused (foreign, anonymous, stale) or limits
         reached since the previous report (the message names the refused ids);
@@ -587,8 +733,16 @@ class SimStepper:
         parts = [f"{self.mode}, {c.steps} steps, t = {self.stamp_ns / NS:.3f} s"]
         level = OK
         if self.braking:
-            level = ERROR if self.brake_reason.startswith("fault") else WARN
+            level = ERROR if self.brake_reason.startswith(("fault", "hijack")) else WARN
             parts.append(f"BRAKING ({self.brake_reason})")
+        if self.hijack:
+            level = ERROR
+            parts.append(f"HOLDING: {self.hijack}")
+        if self._intruder_window:
+            level = ERROR
+            parts.append(f"commands with the holder's id {self.holder or self.last_commander} from other writers: "
+                         + ", ".join(f"node {n} (gid {g})" for g, (n, _) in sorted(self.intruders.items())))
+        self._intruder_window = False
         quiet = self.silence(now)
         if quiet is not None:
             level = max(level, WARN)
@@ -616,6 +770,10 @@ class SimStepper:
             ("commander", self.holder),
             ("last_commander", self.last_commander),
             ("foreign_ids", ",".join(f"{i or '(no id)'}:{n}" for i, n in sorted(self.foreign_ids.items()))),
+            ("holder_writer", f"{self.holder_node} {self.holder_gid}".strip()),
+            ("writers", ",".join(f"{n} {g}" for n, g in self.writers)),
+            ("intruders", ",".join(f"{n} {g}:{k}" for g, (n, k) in sorted(self.intruders.items()))),
+            ("hijack", self.hijack),
             ("seconds_without_command", "" if quiet is None else f"{quiet:.3f}"),
         ]
         values += [(k, str(v)) for k, v in c.as_dict().items()]

@@ -435,3 +435,94 @@ def test_lockstep_watchdog_speaks_and_names_the_last_commander(make):
     assert st.watchdog()
     # realtime has its brake instead
     assert make("realtime", clock=wall, watchdog_timeout=0.5).watchdog(wall.t + 10) is False
+
+
+# ---------------------------------------------------------------- the claim is bound to the writer
+
+HOLDER_W = ("/ct_pid_controller", "01" * 16)
+COPIER_W = ("/hostile", "02" * 16)
+
+
+def _bound(make, mode="lockstep", **kw):
+    """A stepper whose arm the controller's writer claimed, sequence number 5000 (it ran a while)."""
+    st = make(mode, as_commander=None, **kw)
+    st.graph([HOLDER_W])
+    assert st.command(NAMES, gravity(Q0), st.stamp_ns, commander=CTRL, seq=5000, writers=1) is (st.lockstep)
+    assert st.holder == CTRL and st.holder_gid == HOLDER_W[1] and st.holder_node == HOLDER_W[0]
+    return st
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_copied_id_from_another_writer_is_refused_named_and_never_applied(make, mode):
+    wall = Wall()
+    st = _bound(make, mode, clock=wall)
+    st.graph([HOLDER_W, COPIER_W])  # the copier's writer matched: the node re-reads the graph
+    seq, push = 5000, 150.0 * np.eye(6)[1]
+    for k in range(300):
+        wall.t += 0.001
+        # the copier answers every state first, with the holder's id and its stamp: its own
+        # writer's numbers start at 1
+        st.command(NAMES, gravity(st.state.q) + push, st.stamp_ns, commander=CTRL, seq=k + 1, writers=2)
+        seq += 1
+        st.command(NAMES, gravity(st.state.q), st.stamp_ns, commander=CTRL, seq=seq, writers=2)
+        if not st.lockstep:
+            st.tick(wall.t)
+    assert np.max(np.abs(st.state.q - Q0)) < 1e-6, "the arm followed only the holder's writer"
+    assert st.counters.copied_commands == 300 and st.counters.hijack_holds == 0 and not st.braking
+    assert st.counters.accepted_commands == 301
+    level, message, values = st.diagnostics(wall.t)
+    d = dict(values)
+    assert level == ERROR and COPIER_W[0] in message and COPIER_W[1] in message, message
+    assert d["intruders"] == f"{COPIER_W[0]} {COPIER_W[1]}:300" and d["holder_writer"].endswith(HOLDER_W[1])
+    assert any(lvl == ERROR and "holder's id" in text and COPIER_W[1] in text for lvl, text in st.logs)
+    # the next report without copies is OK again
+    seq += 1
+    st.command(NAMES, gravity(st.state.q), st.stamp_ns, commander=CTRL, seq=seq, writers=2)
+    assert st.diagnostics(wall.t + 0.001)[0] == OK
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_sequence_number_seen_twice_holds_the_arm_until_the_holder_writes_alone(make, mode):
+    wall = Wall()
+    st = _bound(make, mode, clock=wall)
+    st.graph([HOLDER_W, COPIER_W])
+    # the copier numbered its writer up to the holder's head before it matched, and won the race
+    assert st.command(NAMES, gravity(Q0), st.stamp_ns, commander=CTRL, seq=5001, writers=2) is st.lockstep
+    stamp = st.stamp_ns
+    # the holder's own 5001 comes next: one of the two was not the holder's -> hold, apply nothing
+    assert st.command(NAMES, gravity(Q0), stamp, commander=CTRL, seq=5001, writers=2) is False
+    assert st.hijack and st.counters.hijack_holds == 1
+    for k in range(50):  # neither writer moves the arm while held
+        st.command(NAMES, gravity(Q0) + 150.0, st.stamp_ns, commander=CTRL, seq=5002 + k, writers=2)
+        if not st.lockstep:
+            wall.t += 0.001
+            st.tick(wall.t)
+    if st.lockstep:
+        assert st.stamp_ns == stamp, "lockstep: sim time stands still"
+    else:
+        assert st.braking and st.brake_reason.startswith("hijack")
+    level, message, _ = st.diagnostics(wall.t)
+    assert level == ERROR and "HOLDING" in message and COPIER_W[1] in message, message
+    # the copier's writer leaves: the holder's next command re-synchronises and is applied
+    st.graph([HOLDER_W])
+    assert not st.hijack
+    st.command(NAMES, gravity(st.state.q), st.stamp_ns, commander=CTRL, seq=6000, writers=1)
+    assert st.counters.accepted_commands == 3 and not st.braking
+
+
+def test_a_gap_is_the_holders_only_while_it_writes_alone_and_an_unbound_claim_keeps_its_sequence(make):
+    st = _bound(make)
+    # alone on the topic: a gap forward is samples lost on the way, applied
+    assert st.command(NAMES, gravity(Q0), st.stamp_ns, commander=CTRL, seq=5010, writers=1) is True
+    # another writer present: a gap cannot be told apart -> hold
+    st.graph([HOLDER_W, COPIER_W])
+    assert st.command(NAMES, gravity(Q0), st.stamp_ns, commander=CTRL, seq=5020, writers=2) is False
+    assert st.hijack and "gap" in st.hijack
+    # a release frees the arm (and ends the hold)
+    st.release()
+    assert not st.hijack and st.holder == ""
+    # two writers, the id names neither node: claimed, bound to the sequence only
+    assert st.command(NAMES, gravity(Q0), st.stamp_ns, commander="/someone#00000001", seq=7, writers=2)
+    assert st.holder == "/someone#00000001" and st.holder_gid == "" and st.counters.unbound_claims == 1
+    assert not st.command(NAMES, gravity(Q0), st.stamp_ns, commander="/someone#00000001", seq=9, writers=2)
+    assert st.hijack
