@@ -6,7 +6,8 @@ orthonormal, unreachable poses, goals outside the joint limits, unknown kinds an
 configurations, durations below T_min or not finite, sample periods that are not
 positive or finite, and requests over the sample cap. The dangerous-trajectory
 classes go through the real controller in test_action.py; the foreign commander
-in test_sim_robust.py.
+in test_sim_robust.py; the copied-id commander (the holder's id from another process, fuzzed
+values, names and stamps) below, against the running sim and controller (issue 21).
 """
 import math
 import time
@@ -16,6 +17,7 @@ import pytest
 from conftest import CONFIG
 
 from minjerk_bringup.actions import await_service, call_once, plan_probe, service_client
+from test_action import arm  # noqa: F401 - the fixture of the copied-id test
 
 N_CASES = 1100
 Q_OK = [0.1, 0.6, -0.9, 0.2, 0.5, -0.3]
@@ -110,3 +112,34 @@ def test_a_thousand_hostile_requests_are_refused_with_reasons_and_the_node_stays
     assert rss_after - rss_before < 50.0, (rss_before, rss_after)
     # and it still plans
     assert call_once(spin, cli, good, 10).success
+
+
+def test_a_fuzzing_commander_with_the_copied_id_moves_nothing_and_is_named(arm, rclpy_node):
+    """>= 1000 fuzzed /effort_command with the holder's id (random efforts up to 1000 N m, NaN/inf,
+    shuffled, missing, unknown or no joint names, stamps off by seconds) from a hostile process
+    while the controller holds the arm: none applied, the hostile writer named at ERROR."""
+    from conftest import spin_until
+    from test_hijack import HOSTILE_NODE, Watch, hostile_gid, start_hostile
+
+    c = arm("ideal")
+    w = Watch(rclpy_node)
+    spin_until(rclpy_node, lambda: len(w.states) > 500, 20)
+    k0 = len(w.states)
+    host = start_hostile("fuzz", 1200)
+    gid = []
+    c.wait(lambda: gid or gid.extend(filter(None, [hostile_gid(rclpy_node)])), 30, "the hostile writer")
+    host.popen.wait(60)
+    assert "sent 1200" in host.output(), host.output()
+    c.wait(lambda: w.sim_diag and int(w.sim_diag[-1]["copied_commands"])
+           + int(w.sim_diag[-1]["rejected_commands"]) >= 1200, 10, "every fuzzed command counted")
+    q = w.q_since(k0)
+    moved = float(np.max(np.abs(q - q[0])))
+    last = w.sim_diag[-1]
+    assert moved < 1e-9, moved          # the ideal arm held by the controller does not move at all
+    assert int(last["copied_commands"]) > 500 and last["hijack_holds"] == "0", last
+    assert gid[0] in last["intruders"] and HOSTILE_NODE in last["intruders"], last
+    assert c.sim.alive() and c.ctl.alive()
+    q_now = np.array(w.states[-1].position)   # and the holder still drives the arm
+    from test_action import planned, trajectory_msg
+    r = c.result(c.send(trajectory_msg(planned(q_now, q_now + 0.1, duration=0.5)))).result
+    assert r.error_code == r.SUCCESSFUL, r.error_string

@@ -221,7 +221,13 @@ def test_bad_commands_are_rejected_counted_and_the_sim_keeps_serving(launch, rcl
 
 
 def test_reset_service_good_and_bad_requests_and_limit_report(launch, rclpy_node, gravity):
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
     sim = start_sim(launch, profile="ideal", mode="lockstep", initial_positions=Q0, diagnostics_period=0.2)
+    announced = []   # /puma_sim/resets: the start-up state, then every reset (issue 21)
+    rclpy_node.create_subscription(JointState, "/puma_sim/resets", announced.append, QoSProfile(
+        depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     client = SimClient(rclpy_node, commander=lambda q, qd, ns: gravity(q))
     client.wait_steps(11, proc=sim)
     target = [0.5, 1.0, -1.2, -0.4, 1.6, 1.5]
@@ -235,6 +241,10 @@ def test_reset_service_good_and_bad_requests_and_limit_report(launch, rclpy_node
     ns, q, qd, _ = client.states[-1]
     assert ns == last + MS, "the reset state has the next stamp"
     assert np.allclose(q, target, rtol=0, atol=1e-12) and np.all(qd == 0)
+    assert spin_until(rclpy_node, lambda: len(announced) == 2, 5.0), len(announced)
+    start, reset = announced
+    assert (start.header.stamp.sec, start.header.stamp.nanosec) == (0, 0) and np.allclose(start.position, Q0)
+    assert reset.header.stamp.sec * 10**9 + reset.header.stamp.nanosec == ns and np.allclose(reset.position, target)
     for bad, text in [([0.0] * 5, "6 values"), ([0.0, float("nan"), 0.0, 0.0, 0.0, 0.0], "NaN"),
                       ([0.0, 0.0, 2.0, 0.0, 0.0, 0.0], "joint_3 = 2 not in"), ([], "6 values")]:
         res = client.reset(bad)
@@ -246,6 +256,7 @@ def test_reset_service_good_and_bad_requests_and_limit_report(launch, rclpy_node
     client.wait_steps(n + 20, proc=sim)
     assert np.max(np.abs(client.states[-1][1] - np.array(target))) < 1e-9
     assert client.wait_diag(lambda d: d["resets"] == "1" and d["rejected_resets"] == "4"), client.diag
+    assert len(announced) == 2, "a refused reset is not announced"
     # pushed into joint_5's +100 deg stop (0.145 rad away): reported, warned
     client.commander = lambda q, qd, ns: gravity(q) + 5.0 * np.eye(6)[4]
     assert client.wait_diag(lambda d: d["joints_at_limit"] == "joint_5"), client.diag
