@@ -470,7 +470,7 @@ class Supervisor:
         if announced:  # a reset the simulator announced: abort, hold the new state
             self._announced = [r for r in self._announced if r > t_ns]
             if not self._reset_next:
-                why = f"the simulator was reset (state at {announced[-1] / NS:.6f} s)"
+                why = f"the state jumped: the simulator was reset (state at {announced[-1] / NS:.6f} s)"
                 events += self._abort_all(codes.ABORTED_STATE_JUMP, why)
                 if self.jump_fault or self.pending_jump:
                     self.log("info", f"{why}: the state jump fault is cleared")
