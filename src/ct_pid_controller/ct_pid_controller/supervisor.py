@@ -466,9 +466,14 @@ class Supervisor:
             step = (q - self.last_q).tolist()
             jump = max(max(step), -min(step))  # max |step|, without two more numpy calls
         back = self.last_t_ns is not None and t_ns < self.last_t_ns
-        announced = [r for r in self._announced if r <= t_ns] if self._announced else None
-        if announced:  # a reset the simulator announced: abort, hold the new state
+        announced = None
+        if self._announced:
+            # a reset made a state after the last good tick (or before it, when the stamps went
+            # back: a restarted sim); an older one came late and was seen as a good state already
+            last = self.last_t_ns
+            announced = [r for r in self._announced if r <= t_ns and (back or last is None or r > last)]
             self._announced = [r for r in self._announced if r > t_ns]
+        if announced:  # a reset the simulator announced: abort, hold the new state
             if not self._reset_next:
                 why = f"the state jumped: the simulator was reset (state at {announced[-1] / NS:.6f} s)"
                 events += self._abort_all(codes.ABORTED_STATE_JUMP, why)

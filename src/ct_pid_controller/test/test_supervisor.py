@@ -268,7 +268,16 @@ def test_an_unexplained_state_jump_is_a_fault_not_a_new_set_point():
     arm.run(1, follow=False)
     assert arm.ticks[-1].command is not None and sup.mode == "holding"
     np.testing.assert_allclose(arm.ticks[-1].desired.q, arm.q)
+    # an announcement that comes after its state was already taken (the start-up one, late) changes nothing
+    sup.reset_announced(arm.t - 3 * MS)
+    arm.run(2)
+    assert sup.mode == "holding" and not finished(arm.ticks[-1].events) and not sup._announced
+    # a restarted sim: the stamps go back to its start, announced
+    sup.reset_announced(0)
+    tk = sup.tick(0, arm.q, arm.qd)
+    assert tk.command is not None and not sup.pending_jump
     # a stamp going back, unannounced, is a jump too
+    arm.t = 0
     arm.run(10)
     tk = sup.tick(arm.t - 5 * MS, arm.q, arm.qd)
     assert tk.command is None and "went back" in sup.pending_jump

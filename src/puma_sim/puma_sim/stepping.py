@@ -466,6 +466,9 @@ class SimStepper:
         now = self.clock() if now is None else now
         self.writers = tuple((str(node), str(gid)) for node, gid in writers)
         gids = [g for _, g in self.writers]
+        for node, gid in self.writers:
+            if gid == self.holder_gid:
+                self.holder_node = node     # the graph may learn a writer's node name after its GID
         if self.holder and self.holder_gid and self.holder_gid not in gids:
             self._say("holder_gone", WARN, f"the writer of {self.holder} ({self.holder_node}, gid "
                                            f"{self.holder_gid}) has left the graph; the arm stays held by it "
