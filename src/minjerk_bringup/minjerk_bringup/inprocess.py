@@ -236,6 +236,7 @@ class ClosedLoop:
         ok, msg = self.stepper.reset(list(np.asarray(q, float)), 0.0)
         if not ok:
             raise ValueError(f"/puma_sim/reset refused: {msg}")
+        self.supervisor.reset_announced(self.stepper.stamp_ns)  # as /puma_sim/resets announces it
         return self.stepper.stamp_ns
 
     def run_until(self, t_ns: int) -> None:
