@@ -58,7 +58,7 @@ sequence: a copy of the id from another process is refused and reported at ERROR
 with its node and GID (``SimStepper.graph``). The graph is queried when the number
 of matched writers changes (a matched-event callback) or a command shows a count
 the last query did not, never per command; per command the node reads the
-sequence number from the message info and the matched count (under a microsecond).
+sequence number from the message info and the matched count (2-4 us per command).
 
 Parameters: the ``SCHEMA`` below (``minjerk_common.params``), loaded from
 ``config/puma_sim.yaml``. What shapes the plant (robot, dt, profile, sim_config, mode,
