@@ -260,6 +260,10 @@ def test_plan_motion_execute_answers_the_goals_first_tick(graph):
     c.wait(lambda: any(s.goal_id == r.goal_id for s in c.summaries[n0:]), 60, "the motion's end")
     s = [s for s in c.summaries[n0:] if s.goal_id == r.goal_id][0]
     assert s.error_code == 0, s.error_string
+    # this client takes the 1 kHz stream slower than it comes on a loaded machine (it lagged
+    # 9 s behind after another module's graph): wait until it has read past the motion
+    c.wait(lambda: c.errors and to_ns(c.errors[-1].header.stamp) > start + 1_000_000_000, 60,
+           "the tracking stream past the motion")
     running = [e for e in c.errors if 0.05 < e.trajectory_time < 0.9 and to_ns(e.header.stamp) > start]
     assert running, f"no tracking message of the motion ({len(c.errors)} in all)"
     # the motion's t = 0, as every tracking message of it has it
