@@ -20,5 +20,6 @@ setup(
     tests_require=["pytest"],
     entry_points={"console_scripts": [
         "ct_pid_controller = ct_pid_controller.node:main",
+        "ct_pid_controller_intake = ct_pid_controller.intake:main",
     ]},
 )

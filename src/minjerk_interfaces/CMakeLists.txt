@@ -13,9 +13,12 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/Reset.srv"
   "srv/TimeParameterize.srv"
   "srv/DesiredState.srv"
+  "srv/GoalChunk.srv"
+  "srv/BoundedReset.srv"
   "msg/TrackingError.msg"
   "msg/MotionSummary.msg"
   "msg/JointTolerance.msg"
+  "msg/GoalEvent.msg"
   "action/ExecuteTrajectory.action"
   DEPENDENCIES builtin_interfaces std_msgs trajectory_msgs action_msgs
 )

@@ -3,7 +3,7 @@
 <package format="3">
   <name>minjerk_interfaces</name>
   <version>0.1.0</version>
-  <description>Services and messages of the minjerk suite: PlanMotion, Reset, ExecuteTrajectory, TrackingError, MotionSummary, JointTolerance.</description>
+  <description>Services and messages of the minjerk suite: PlanMotion, Reset, ExecuteTrajectory, TrackingError, MotionSummary, JointTolerance; internal: GoalChunk, GoalEvent, BoundedReset.</description>
   <maintainer email="dev@minjerk.invalid">minjerk developers</maintainer>
   <license>Apache-2.0</license>
 

@@ -20,5 +20,6 @@ setup(
     tests_require=["pytest"],
     entry_points={"console_scripts": [
         "puma_sim = puma_sim.node:main",
+        "puma_sim_intake = puma_sim.intake:main",
     ]},
 )

@@ -122,6 +122,13 @@ def _fmt(x: float) -> str:
     return f"{x:.6g}"
 
 
+def check_point_count(K: int) -> None:
+    """GoalRefused above :data:`MAX_POINTS` (the front door asks this before it converts a goal)."""
+    if K > MAX_POINTS:
+        raise GoalRefused(INVALID_GOAL, f"the trajectory has {K} points; the controller accepts at "
+                                        f"most {MAX_POINTS} (split it or sample it more coarsely)")
+
+
 def _arrays(names, joint_names, times, pos, vel, acc):
     from minjerk_common.joints import JointMismatch, order
 
@@ -139,9 +146,7 @@ def _arrays(names, joint_names, times, pos, vel, acc):
     K = len(times)
     if K == 0:
         raise GoalRefused(INVALID_GOAL, "the trajectory has no points")
-    if K > MAX_POINTS:
-        raise GoalRefused(INVALID_GOAL, f"the trajectory has {K} points; the controller accepts at "
-                                        f"most {MAX_POINTS} (split it or sample it more coarsely)")
+    check_point_count(K)
     out = []
     for label, arr in (("positions", pos), ("velocities", vel), ("accelerations", acc)):
         a = np.asarray(arr if arr is not None else [], dtype=float)

@@ -8,15 +8,19 @@ command and report), its model, limits and friction come from there.
 * ``/joint_states`` -> one ``/effort_command`` per state (lockstep; header.stamp = the
   state's stamp, header.frame_id = this controller's commander id
   ``<fully qualified node name>#<8 hex>``), ``~/tracking_error`` every tick.
-* ``/ct_pid_controller/execute_trajectory`` (minjerk_interfaces/action/ExecuteTrajectory):
-  every goal is accepted; its trajectory is checked off the control path (a worker
-  thread: :func:`.feasibility.check_trajectory`); a refused goal ends at once (abort) with
-  its code and reason and no feedback before; a goal that passes gets one feedback at
-  once (trajectory_time <= 0 while it waits for its start stamp), then feedback at
-  ``feedback_rate`` Hz of sim time while it runs; cancel stops the arm smoothly; the
-  result carries the motion's summary.
-* ``/ct_pid_controller/joint_trajectory`` (trajectory_msgs/JointTrajectory): the same
-  goals fire-and-forget (kind ""), outcome on the summary topic only.
+* ``/ct_pid_controller/execute_trajectory`` (minjerk_interfaces/action/ExecuteTrajectory) and
+  ``/ct_pid_controller/joint_trajectory`` (trajectory_msgs/JointTrajectory, fire-and-forget,
+  kind "", outcome on the summary topic only) are served by the front door
+  ``ct_pid_controller_intake`` (:mod:`.intake`), a process this node starts
+  (``front_door_process``): this process never takes an unbounded message. The front door
+  hands each goal over in bounded pieces (``/ct_pid_controller/_goal_chunk``, :mod:`.pieces`);
+  here every goal is checked off the control path (a worker thread:
+  :func:`.feasibility.check_trajectory`); a refused goal ends at once (abort) with its code
+  and reason and no feedback before; a goal that passes gets one feedback at once
+  (trajectory_time <= 0 while it waits for its start stamp), then feedback at
+  ``feedback_rate`` Hz of sim time while it runs; cancel (``~/_goal_cancel``) stops the arm
+  smoothly; feedback and the result (the motion's summary) go back in order on
+  ``~/_goal_event``.
 * ``header.stamp`` of a trajectory is its start in sim time: zero = the first tick after it
   passed its checks; a stamp not after the controller's time is refused
   (OLD_HEADER_TIMESTAMP); a later stamp waits.
@@ -48,29 +52,30 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectoryPoint
+from unique_identifier_msgs.msg import UUID
 
 from minjerk_common import names as N
+from minjerk_common.companion import Companion
+from minjerk_common.memory import release_freed
 from minjerk_common.joints import JointMismatch, order, pick
 from minjerk_common.params import Param, ParameterError, ParameterSet
 from minjerk_common.spin import run
-from minjerk_common.stamps import durations_to_seconds, set_ns, to_ns, to_seconds
-from minjerk_interfaces.action import ExecuteTrajectory
-from minjerk_interfaces.msg import MotionSummary, TrackingError
-from minjerk_interfaces.srv import DesiredState
+from minjerk_common.stamps import set_ns, to_ns
+from minjerk_interfaces.msg import GoalEvent, MotionSummary, TrackingError
+from minjerk_interfaces.srv import DesiredState, GoalChunk
 from puma_description.robot import DEFAULT_ROBOT, RobotFileError, load_robot
 
 from . import feasibility as codes
 from .feasibility import GoalRefused, Limits, check_trajectory, model_dynamics
 from .law import Controller, Friction, make_gains
 from .model import build_model
+from .pieces import Assembly, row_width
 from .supervisor import POLICIES, Finished, Feedback, Goal, Supervisor, SupervisorConfig, Tolerances, resolve_tolerances
 
 NODE_NAME = N.CONTROLLER_NODE
@@ -134,8 +139,17 @@ SCHEMA = (
           range=(0.0, 3600.0), exclusive_min=True, read_only=True),
     Param("joint_states_topic", N.JOINT_STATES, "Measured joint state.", read_only=True),
     Param("effort_command_topic", N.EFFORT_COMMAND, "Commanded joint torques.", read_only=True),
-    Param("trajectory_topic", N.CONTROLLER_TRAJECTORY, "Fire-and-forget trajectory input.", read_only=True),
+    Param("trajectory_topic", N.CONTROLLER_TRAJECTORY, "Fire-and-forget trajectory input (served by the front "
+          "door).", read_only=True),
+    Param("front_door_process", True, "Start the front door ct_pid_controller_intake (python -m "
+          "ct_pid_controller.intake) as a process of its own that lives and dies with this node: it serves the "
+          "execute_trajectory action and the trajectory topic, so that no unbounded message reaches this "
+          "process. false: whoever starts this node starts the front door (bringup --single-process).",
+          read_only=True),
 )
+
+#: goals of at least this many points give their freed memory back when they end
+TRIM_POINTS = 10_000
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -143,25 +157,6 @@ OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.E
 def _f64(x) -> array:
     # The generated float64[] setters take an array('d') as it is: no per-element work.
     return array("d", np.ascontiguousarray(x, dtype=float).tobytes())
-
-
-def trajectory_arrays(msg: JointTrajectory):
-    """times (K,), positions (K, m), velocities, accelerations ((K, m) or empty) of a message;
-    GoalRefused(INVALID_GOAL) when the points are ragged."""
-    pts = msg.points
-    times = durations_to_seconds(p.time_from_start for p in pts)
-    out = []
-    for f in ("positions", "velocities", "accelerations"):
-        rows = [getattr(p, f) for p in pts]
-        lens = {len(r) for r in rows}
-        if f != "positions" and lens <= {0}:
-            out.append(None)
-            continue
-        if len(lens) > 1:
-            raise GoalRefused(codes.INVALID_GOAL, f"the points carry different numbers of {f} ({sorted(lens)}); "
-                                                  "each needs one per joint name")
-        out.append(np.array(rows, dtype=float).reshape(len(pts), -1))
-    return times, out[0], out[1], out[2]
 
 
 class CtPidControllerNode(Node):
@@ -197,7 +192,8 @@ class CtPidControllerNode(Node):
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="goal-checks")
         self._checked: queue.SimpleQueue = queue.SimpleQueue()
         self._early: list = []  # (wall time, Goal) checked before the first state
-        self._goals = {}  # goal id -> [goal handle or None, Future or None, cancel requested]
+        self._goals = {}  # goal id -> [from the action (else the topic), None, cancel requested]
+        self._assembly: tuple[str, Assembly] | None = None  # the goal whose pieces are coming in
         self._state_idx = None
         self._state_names = None
         self._last_state_wall = None
@@ -212,19 +208,23 @@ class CtPidControllerNode(Node):
         self.sum_pub = self.create_publisher(MotionSummary, "~/motion_summary", latched)
         self.diag_pub = self.create_publisher(DiagnosticArray, N.DIAGNOSTICS, 10)
         self.create_subscription(JointState, p.joint_states_topic, self.on_joint_state, 10)
-        self.create_subscription(JointTrajectory, p.trajectory_topic, self.on_trajectory, 10)
         holder_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(String, N.SIM_COMMANDER, self.on_commander, holder_qos)
-        self.action = ActionServer(self, ExecuteTrajectory, N.EXECUTE_TRAJECTORY, execute_callback=self._execute,
-                                   goal_callback=lambda _goal: GoalResponse.ACCEPT,
-                                   cancel_callback=self._on_cancel,
-                                   # a client that falls behind a fast lockstep sim still gets every one
-                                   feedback_pub_qos_profile=QoSProfile(depth=100))
+        # The front door's endpoints: bounded types only (README, "Huge requests"). Events are
+        # reliable and deep (50 s of feedback at 20 Hz), so that a front door busy converting a
+        # huge goal loses none, and never block a tick.
+        events = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.event_pub = self.create_publisher(GoalEvent, N.GOAL_EVENT, events)
+        self.create_subscription(UUID, N.GOAL_CANCEL, self.on_cancel, events)
+        self.create_service(GoalChunk, N.GOAL_CHUNK, self.on_goal_chunk)
         self.create_service(DesiredState, N.DESIRED_STATE, self.on_desired_state)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.01, self.on_watchdog, clock=steady)
         self.create_timer(p.diagnostics_period, self.publish_diagnostics, clock=steady)
+        self.front_door = (Companion("ct_pid_controller.intake",
+                                     ["-p", f"trajectory_topic:={p.trajectory_topic}"])
+                           if p.front_door_process else None)
         g = self.controller.gains
         self.get_logger().info(
             f"ready as commander {self.commander_id}: robot {robot.describe()}; w = {p.natural_frequency} rad/s, kp = "
@@ -283,25 +283,31 @@ class CtPidControllerNode(Node):
             return None
         return s.join_state(stamp_ns)
 
-    def _submit(self, gid: str, traj: JointTrajectory, kind: str, path=(), goal=(), goal_time=0.0) -> None:
-        """Check the goal in the worker; the result comes back through ``_checked``."""
+    def _submit(self, gid: str, asm: Assembly) -> None:
+        """Check the assembled goal in the worker; the result comes back through ``_checked``."""
         limits, dynamics = self._limits()
         slack = self.params.limit_slack
         defaults = self.supervisor.config.tolerances
         names = self.joint_names
-        start = self._fit_start(to_ns(traj.header.stamp))  # here, not in the worker: the supervisor is not shared
+        h = asm.header
+        start = self._fit_start(h.stamp_ns)  # here, not in the worker: the supervisor is not shared
+        big = asm.points >= TRIM_POINTS
 
         def check():
             try:
-                times, pos, vel, acc = trajectory_arrays(traj)
-                t = check_trajectory(traj.joint_names, names, times, pos, vel, acc, limits, dynamics, slack,
+                times, pos, vel, acc = asm.arrays()
+                t = check_trajectory(h.joint_names, names, times, pos, vel, acc, limits, dynamics, slack,
                                      start=start)
-                tol = resolve_tolerances(defaults, names, path, goal, goal_time)
-                self._checked.put(Goal(gid, t, kind, to_ns(traj.header.stamp), tol))
+                tol = resolve_tolerances(defaults, names, h.path, h.goal, h.goal_time)
+                self._checked.put(Goal(gid, t, h.kind, h.stamp_ns, tol))
             except GoalRefused as e:
-                self._checked.put((gid, kind, e.code, e.reason))
+                self._checked.put((gid, h.kind, e.code, e.reason))
             except Exception as e:  # noqa: BLE001 - a refusal with the reason, never a lost goal
-                self._checked.put((gid, kind, codes.INVALID_GOAL, f"cannot check the goal: {type(e).__name__}: {e}"))
+                self._checked.put((gid, h.kind, codes.INVALID_GOAL, f"cannot check the goal: {type(e).__name__}: {e}"))
+            finally:
+                asm.table = None  # the trajectory keeps what it needs
+                if big:
+                    release_freed()
 
         self._worker.submit(check)
 
@@ -328,49 +334,71 @@ class CtPidControllerNode(Node):
             else:
                 self._handle(self.supervisor.offer(item))  # with no state yet: refused, with the reason
 
-    def on_trajectory(self, msg: JointTrajectory) -> None:
-        gid = uuid.uuid4().hex
-        self._goals[gid] = [None, None, False]
-        self._submit(gid, msg, "")
+    def on_goal_chunk(self, req, res):
+        """One piece of a goal from the front door (:mod:`.pieces`): bounded, so taking it costs a
+        tick at most a copy of ~1 MB. The last piece submits the goal to the checks."""
+        gid = bytes(req.goal_id).hex()
+        res.ok, res.message = True, ""
+        if req.index == 0:
+            self._goals[gid] = [bool(req.from_action), None, False]
+            if req.refusal_code:
+                self._handle(self.supervisor.refuse(gid, req.kind, req.refusal_code, req.refusal))
+                return res
+            if self._assembly is not None:  # its front door gave up on it (no answer in time)
+                self._refuse_assembly("a newer goal arrived before all of its pieces")
+            try:
+                asm = Assembly(int(req.points), len(req.joint_names), req.has_velocities, req.has_accelerations,
+                               int(req.count), codes.MAX_POINTS * row_width(self.n, True, True))
+                asm.header = _Header(req)
+            except ValueError as e:
+                self._handle(self.supervisor.refuse(gid, req.kind, codes.INVALID_GOAL, str(e)))
+                res.ok, res.message = False, str(e)
+                return res
+            self._assembly = (gid, asm)
+        if self._assembly is None or self._assembly[0] != gid:
+            res.ok, res.message = False, f"piece {req.index} of goal {gid}, whose first piece did not come"
+            return res
+        asm = self._assembly[1]
+        try:
+            complete = asm.add(int(req.index), req.data)
+        except ValueError as e:
+            self._refuse_assembly(str(e))
+            res.ok, res.message = False, str(e)
+            return res
+        if complete:
+            self._assembly = None
+            if self._goals.get(gid, [None, None, False])[2]:
+                self._handle([Finished(gid, asm.header.kind, codes.CANCELED, "canceled before it started",
+                                       self.supervisor.last_t_ns or 0, 0.0)])
+            else:
+                self._submit(gid, asm)
+        return res
 
-    async def _execute(self, gh):
-        gid = bytes(gh.goal_id.uuid).hex()
-        fut = Future()
-        self._goals[gid] = [gh, fut, False]
-        g = gh.request
-        self._submit(gid, g.trajectory, g.kind,
-                     [(t.name, t.position, t.velocity) for t in g.path_tolerance],
-                     [(t.name, t.position, t.velocity) for t in g.goal_tolerance],
-                     to_seconds(g.goal_time_tolerance))
-        result = await fut
-        if result.error_code == codes.SUCCESSFUL:
-            gh.succeed()
-        elif result.error_code == codes.CANCELED and gh.is_cancel_requested:
-            gh.canceled()
-        else:
-            gh.abort()
-        return result
+    def _refuse_assembly(self, reason: str) -> None:
+        gid, asm = self._assembly
+        self._assembly = None
+        self._handle(self.supervisor.refuse(gid, asm.header.kind, codes.INVALID_GOAL, reason))
 
-    def _on_cancel(self, gh):
-        gid = bytes(gh.goal_id.uuid).hex()
+    def on_cancel(self, msg: UUID) -> None:
+        gid = bytes(msg.uuid).hex()
         entry = self._goals.get(gid)
         if entry is None:
-            return CancelResponse.REJECT
+            return
         entry[2] = True
         self._handle(self.supervisor.cancel(gid))
-        return CancelResponse.ACCEPT
 
     def _handle(self, events) -> None:
         for ev in events:
             entry = self._goals.get(ev.goal_id)
             if isinstance(ev, Feedback):
-                if entry is not None and entry[0] is not None:
-                    entry[0].publish_feedback(self._feedback(ev))
+                if entry is not None and entry[0]:
+                    self.event_pub.publish(self._feedback(ev))
                 continue
             self._finished(ev, entry)
 
     def _feedback(self, ev: Feedback):
-        fb = ExecuteTrajectory.Feedback()
+        fb = GoalEvent(finished=False)
+        fb.goal_id = list(bytes.fromhex(ev.goal_id))
         set_ns(fb.header.stamp, ev.t_ns)
         fb.joint_names = self.joint_names
         fb.trajectory_time = float(ev.trajectory_time)
@@ -390,7 +418,7 @@ class CtPidControllerNode(Node):
         m = MotionSummary()
         set_ns(m.header.stamp, f.t_ns)
         m.header.frame_id = self.commander_id
-        m.goal_id = f.goal_id if entry is not None and entry[0] is not None else ""
+        m.goal_id = f.goal_id if entry is not None and entry[0] else ""
         m.kind = f.kind
         m.joint_names = self.joint_names
         m.outcome = f.outcome
@@ -405,8 +433,10 @@ class CtPidControllerNode(Node):
         m.peak_effort = _f64(stats[2])
         m.saturation_count = [int(x) for x in stats[3]]
         self.sum_pub.publish(m)
-        if entry is not None and entry[1] is not None and not entry[1].done():
-            entry[1].set_result(ExecuteTrajectory.Result(error_code=int(f.code), error_string=f.reason, summary=m))
+        if entry is not None and entry[0]:
+            ev = GoalEvent(finished=True, summary=m)
+            ev.goal_id = list(bytes.fromhex(f.goal_id))
+            self.event_pub.publish(ev)
 
     # ----------------------------------------------------------------- ticks
     def _read_state(self, msg: JointState):
@@ -477,7 +507,7 @@ class CtPidControllerNode(Node):
         res.position, res.velocity, res.acceleration = (_f64(x) for x in a.desired)
         res.moving = bool(a.moving)
         entry = self._goals.get(a.goal_id)
-        res.goal_id = a.goal_id if entry is not None and entry[0] is not None else ""
+        res.goal_id = a.goal_id if entry is not None and entry[0] else ""
         res.message = ("moving" if a.moving else "holding") + (f" (goal {res.goal_id})" if res.goal_id else "")
         return res
 
@@ -521,9 +551,28 @@ class CtPidControllerNode(Node):
 
     def close(self) -> None:
         self._worker.shutdown(wait=False, cancel_futures=True)
-        for gh, fut, _ in list(self._goals.values()):
-            if fut is not None and not fut.done():
-                fut.cancel()
+        if self.front_door is not None:
+            self.front_door.stop()
+
+
+class _Header:
+    """What piece 0 of a goal says besides its rows (GoalChunk's bounded fields, as Python values)."""
+
+    def __init__(self, req):
+        self.kind = str(req.kind)
+        self.joint_names = [str(x) for x in req.joint_names]
+        self.stamp_ns = to_ns(req.stamp)
+        self.goal_time = float(req.goal_time_tolerance)
+        self.path = _tolerance_rows(req.path_tolerance_names, req.path_tolerance)
+        self.goal = _tolerance_rows(req.goal_tolerance_names, req.goal_tolerance)
+
+
+def _tolerance_rows(names, values):
+    """(name, position, velocity) rows of a flat (position, velocity) per name array."""
+    v = list(values)
+    if len(v) != 2 * len(names):
+        raise ValueError(f"{len(names)} tolerance names with {len(v)} values (two per name)")
+    return [(str(n), v[2 * i], v[2 * i + 1]) for i, n in enumerate(names)]
 
 
 def main(args=None) -> None:

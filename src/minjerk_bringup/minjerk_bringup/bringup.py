@@ -19,7 +19,6 @@ and, ``GUARD_GRACE`` s later, SIGKILL.
 """
 from __future__ import annotations
 
-import ctypes
 import os
 import signal
 import subprocess
@@ -28,9 +27,10 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 
+from minjerk_common.companion import die_with_parent
+
 from .common import config_dir, executable
 
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 #: s between the guard's SIGTERM and its SIGKILL of a node that outlived the bringup
 GUARD_GRACE = 2.0
 
@@ -40,27 +40,6 @@ NODES = (
     ("ct_pid_controller", "ct_pid_controller", "ct_pid_controller", "controller.yaml"),
     ("minjerk_planner", "minjerk_planner", "minjerk_planner", "planner.yaml"),
 )
-
-
-def die_with_parent(sig: int = signal.SIGTERM):
-    """A ``preexec_fn`` for Popen: the child gets ``sig`` when its parent ends.
-
-    Everything it touches is prepared here, before the fork (a preexec_fn must not
-    allocate or take locks). If the parent died between the fork and the prctl, the
-    child sends itself the signal.
-    """
-    prctl = ctypes.CDLL(None, use_errno=True).prctl
-    prctl.argtypes = (ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong)
-    parent = os.getpid()
-    signum = int(sig)
-
-    def preexec():
-        if prctl(_PR_SET_PDEATHSIG, signum, 0, 0, 0) != 0:
-            os._exit(126)  # cannot promise to die with the parent: do not start at all
-        if os.getppid() != parent:
-            os.kill(os.getpid(), signum)
-
-    return preexec
 
 
 def _start_time(pid: int) -> str | None:

@@ -1,5 +1,8 @@
 """``./minjerk bringup --single-process``: the three nodes in one process, on one
-executor. Each node reads its own section of its params file; the command
+executor, with the controller's front door ``ct_pid_controller_intake`` on the same
+executor instead of its own process and ``/puma_sim/reset`` served by the simulator itself
+(``front_door_process:=false``: one process is what this mode is for; a huge request then
+stalls it, as it would any process that takes it). Each node reads its own section of its params file; the command
 line's overrides are addressed to the simulator by name."""
 from __future__ import annotations
 
@@ -20,15 +23,18 @@ def ros_arguments(plant=None, mode=None, robot=None) -> list[str]:
     for name, pairs in overrides(plant, mode, robot).items():
         # "-p profile:=x" would reach every node of the process: prefix the node name.
         argv += [a if a == "-p" else f"{name}:{a}" for a in pairs]
+    for name in ("puma_sim", "ct_pid_controller"):
+        argv += ["-p", f"{name}:front_door_process:=false"]
     return argv
 
 
 def node_factories():
+    from ct_pid_controller.intake import ControllerIntakeNode
     from ct_pid_controller.node import CtPidControllerNode
     from minjerk_planner.node import PlannerNode
     from puma_sim.node import PumaSimNode
 
-    return [PumaSimNode, CtPidControllerNode, PlannerNode]
+    return [PumaSimNode, CtPidControllerNode, ControllerIntakeNode, PlannerNode]
 
 
 def make_nodes():

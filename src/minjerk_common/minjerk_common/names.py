@@ -33,3 +33,17 @@ MOTION_SUMMARY = f"/{CONTROLLER_NODE}/motion_summary"
 def parameter_service(node: str, verb: str) -> str:
     """``/<node>/<verb>_parameters``, e.g. ("puma_sim", "set") -> the SetParameters service."""
     return f"/{node}/{verb}_parameters"
+
+# Internal endpoints between a loop node and its front door (hidden: a leading underscore). Each
+# carries a bounded type, so that what a client sends to the public endpoints above never reaches
+# the lockstep loop's processes unbounded (README, "Huge requests").
+CONTROLLER_INTAKE_NODE = f"{CONTROLLER_NODE}_intake"
+SIM_INTAKE_NODE = f"{SIM_NODE}_intake"
+#: front door -> controller: a goal in bounded pieces (minjerk_interfaces/srv/GoalChunk)
+GOAL_CHUNK = f"/{CONTROLLER_NODE}/_goal_chunk"
+#: front door -> controller: cancel a goal (unique_identifier_msgs/UUID)
+GOAL_CANCEL = f"/{CONTROLLER_NODE}/_goal_cancel"
+#: controller -> front door: an action goal's feedback and end, in order (minjerk_interfaces/msg/GoalEvent)
+GOAL_EVENT = f"/{CONTROLLER_NODE}/_goal_event"
+#: front door -> simulator: ~/reset with a bounded request (minjerk_interfaces/srv/BoundedReset)
+SIM_BOUNDED_RESET = f"/{SIM_NODE}/_reset"

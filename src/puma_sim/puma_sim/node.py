@@ -41,7 +41,10 @@ Services
     ``~/reset`` (minjerk_interfaces/srv/Reset): the arm at the given positions
     (one per joint, sim joint order, finite, within the robot's limits), at rest.
     The reset state gets the next stamp (t + dt). Refused with a message
-    otherwise. A reset frees the arm.
+    otherwise. A reset frees the arm. Served by the front door ``puma_sim_intake``
+    (``intake.py``), a process this node starts (``front_door_process``), which refuses
+    more than 64 positions and relays the rest over ``~/_reset`` (BoundedReset,
+    ``float64[<=64]``): this process never takes an unbounded request.
     ``~/release`` (std_srvs/Trigger): frees the arm; the next valid command
     claims it.
 
@@ -105,10 +108,11 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from minjerk_common import names
+from minjerk_common.companion import Companion
 from minjerk_common.params import Param, ParameterError, ParameterSet
 from minjerk_common.spin import run
 from minjerk_common.stamps import to_ns
-from minjerk_interfaces.srv import Reset
+from minjerk_interfaces.srv import BoundedReset, Reset
 from puma_description.robot import DEFAULT_ROBOT, RobotFileError, load_robot
 
 from .plant import PROFILES, Plant, default_positions, load_sim_config
@@ -178,6 +182,10 @@ SCHEMA = (
     Param("log_throttle_period", 2.0, "Minimum wall time between two log lines of one kind "
           "(rejected or refused commands, limits, faults).", unit="s", range=(0.0, INF), exclusive_min=True),
     Param("gui", False, "Open the PyBullet GUI (needs a display).", read_only=True),
+    Param("front_door_process", True, "Start the front door puma_sim_intake (python -m puma_sim.intake) as a "
+          "process of its own that lives and dies with this node: it serves ~/reset and relays bounded "
+          "requests, so that no unbounded request reaches this process. false: this node serves ~/reset "
+          "itself (bringup --single-process, where every node shares one process anyway).", read_only=True),
 )
 
 _LEVEL_BYTES = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
@@ -235,7 +243,9 @@ class PumaSimNode(Node):
         self._republish_period = p.lockstep_republish_period
 
         self.create_subscription(JointState, names.EFFORT_COMMAND, self._on_command, reliable)
-        self.create_service(Reset, names.SIM_RESET, self._on_reset)
+        self.create_service(BoundedReset, names.SIM_BOUNDED_RESET, self._on_reset)
+        if not p.front_door_process:  # one process anyway (bringup --single-process): serve it here
+            self.create_service(Reset, names.SIM_RESET, self._on_reset)
         self.create_service(Trigger, names.SIM_RELEASE, self._on_release)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.mode == "lockstep":
@@ -245,6 +255,7 @@ class PumaSimNode(Node):
             self.create_timer(p.dt, self._on_tick, clock=steady)
         self._diag_timer = self.create_timer(p.diagnostics_period, self._on_diag_timer, clock=steady)
 
+        self.front_door = Companion("puma_sim.intake") if p.front_door_process else None
         self._desc_pub.publish(String(data=robot.urdf_text))
         self._publish_commander()
         self._publish_state(time.monotonic())
@@ -406,6 +417,8 @@ class PumaSimNode(Node):
         return response
 
     def close(self) -> None:
+        if self.front_door is not None:
+            self.front_door.stop()
         self.plant.close()
 
 

@@ -1,0 +1,306 @@
+"""``ct_pid_controller_intake``: the controller's front door, in a process of its own.
+
+It serves the controller's public goal endpoints with their public names and types, so that
+clients are unchanged:
+
+* the action ``/ct_pid_controller/execute_trajectory`` (ExecuteTrajectory): every goal is
+  accepted (a ROS 2 rejection carries no reason); the goal's cheap bounds are checked here,
+  before anything is made from it (at most :data:`.feasibility.MAX_POINTS` points, at most
+  64 joint names of at most 64 characters, a ``kind`` of at most 256), its trajectory is
+  converted to flat rows and the message's points are dropped; the rows go to the controller
+  in bounded pieces (:mod:`.pieces`, ``/ct_pid_controller/_goal_chunk``), which checks and runs
+  the goal as before. Its feedback and result come back on ``/ct_pid_controller/_goal_event``,
+  cancel goes to ``/ct_pid_controller/_goal_cancel``;
+* the topic ``/ct_pid_controller/joint_trajectory`` (fire-and-forget, outcome on
+  ``~/motion_summary``), relayed the same way.
+
+Why a process: rclpy converts a message in one C call that holds the interpreter (a
+250,000-point JointTrajectory: 5-6 s on the 2-core machine; threads do not help, the GIL is
+not handed over inside it), so whatever process takes a huge goal stands still meanwhile.
+Here that is this one, never the lockstep loop's: the controller only ever takes pieces of
+at most 131,072 doubles (~1 MB). The goal state machine, the checks and the one-commander
+rule stay in the controller. ``ct_pid_controller`` starts this process itself (parameter
+``front_door_process``) and it dies with it.
+"""
+from __future__ import annotations
+
+import sys
+import uuid
+
+import numpy as np
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from trajectory_msgs.msg import JointTrajectory
+from unique_identifier_msgs.msg import UUID
+
+from minjerk_common import names as N
+from minjerk_common.memory import release_freed
+from minjerk_common.params import Param, ParameterSet
+from minjerk_common.spin import run
+from minjerk_common.stamps import durations_to_seconds, to_seconds
+from minjerk_interfaces.action import ExecuteTrajectory
+from minjerk_interfaces.msg import GoalEvent
+from minjerk_interfaces.srv import GoalChunk
+
+from . import feasibility as codes
+from .feasibility import GoalRefused, check_point_count
+from .pieces import MAX_JOINTS, MAX_KIND, MAX_NAME, MAX_REFUSAL, piece_count, rows, split
+
+NODE_NAME = N.CONTROLLER_INTAKE_NODE
+#: points above which a request is large enough to give its freed memory back at once
+TRIM_POINTS = 10_000
+
+SCHEMA = (
+    Param("trajectory_topic", N.CONTROLLER_TRAJECTORY, "Fire-and-forget trajectory input served here for "
+          "the controller (ct_pid_controller's own trajectory_topic: it passes it on).", read_only=True),
+    Param("piece_timeout", 10.0, "Wall time the controller may take to answer one piece of a goal before the "
+          "goal ends with the reason (the controller is gone or stuck).", unit="s", range=(0.0, 3600.0),
+          exclusive_min=True, read_only=True),
+)
+
+EVENT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _prefix(text: str, n: int = 32) -> str:
+    return repr(text[:n]) + ("..." if len(text) > n else "")
+
+
+def check_names(label: str, names) -> list[str]:
+    """The joint names of a goal within GoalChunk's bounds, or GoalRefused(INVALID_JOINTS)."""
+    if len(names) > MAX_JOINTS:
+        raise GoalRefused(codes.INVALID_JOINTS, f"{label} has {len(names)} joint names; the controller drives "
+                                                f"at most {MAX_JOINTS} joints")
+    out = [str(x) for x in names]
+    for x in out:
+        if len(x) > MAX_NAME:
+            raise GoalRefused(codes.INVALID_JOINTS, f"{label} has a joint name of {len(x)} characters "
+                                                    f"({_prefix(x)}); no joint name is longer than {MAX_NAME}")
+    return out
+
+
+def trajectory_arrays(msg: JointTrajectory):
+    """times (K,), positions (K, m), velocities, accelerations ((K, m) or None) of a message;
+    GoalRefused(INVALID_GOAL) when the points are ragged. ``m`` is the number of joint names
+    when there are no points."""
+    pts = msg.points
+    times = durations_to_seconds(p.time_from_start for p in pts)
+    out = []
+    for f in ("positions", "velocities", "accelerations"):
+        rows_ = [getattr(p, f) for p in pts]
+        lens = {len(r) for r in rows_}
+        if f != "positions" and lens <= {0}:
+            out.append(None)
+            continue
+        if len(lens) > 1:
+            raise GoalRefused(codes.INVALID_GOAL, f"the points carry different numbers of {f} ({sorted(lens)[:8]}); "
+                                                  "each needs one per joint name")
+        out.append(np.array(rows_, dtype=float).reshape(len(pts), -1) if pts else
+                   np.zeros((0, len(msg.joint_names))))
+    return times, out[0], out[1], out[2]
+
+
+def _tolerances(label, rows_):
+    names = check_names(label, [t.name for t in rows_])
+    return names, [float(x) for t in rows_ for x in (t.position, t.velocity)]
+
+
+class ControllerIntakeNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self.params = p = ParameterSet(self, SCHEMA)
+        # reentrant: while one goal's coroutine waits (pieces, its result), everything else runs
+        self.group = g = ReentrantCallbackGroup()
+        self.chunk_cli = self.create_client(GoalChunk, N.GOAL_CHUNK, callback_group=g)
+        self.cancel_pub = self.create_publisher(UUID, N.GOAL_CANCEL, EVENT_QOS)
+        self.create_subscription(GoalEvent, N.GOAL_EVENT, self.on_event, EVENT_QOS, callback_group=g)
+        self.goals: dict[str, list] = {}  # goal id (hex) -> [goal handle, Future of the summary]
+        self.action = None
+        self._sending = False
+        self._turns: list[Future] = []
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._ready = self.create_timer(0.05, self._serve_when_ready, clock=self._steady)
+        self.get_logger().info(f"front door of {N.CONTROLLER_NODE}: serves {N.EXECUTE_TRAJECTORY} and "
+                               f"{p.trajectory_topic} once {N.GOAL_CHUNK} answers")
+
+    def _serve_when_ready(self) -> None:
+        # The public endpoints appear only once the controller can take goals: a client that
+        # waits for the action server finds the whole path there.
+        if not self.chunk_cli.service_is_ready():
+            return
+        self.destroy_timer(self._ready)
+        self.action = ActionServer(self, ExecuteTrajectory, N.EXECUTE_TRAJECTORY, execute_callback=self._execute,
+                                   goal_callback=lambda _goal: GoalResponse.ACCEPT,
+                                   cancel_callback=self._on_cancel, callback_group=self.group,
+                                   # a client that falls behind a fast lockstep sim still gets every one
+                                   feedback_pub_qos_profile=QoSProfile(depth=100))
+        self.create_subscription(JointTrajectory, self.params.trajectory_topic, self.on_trajectory, 10,
+                                 callback_group=self.group)
+        self.get_logger().info(f"serving {N.EXECUTE_TRAJECTORY} and {self.params.trajectory_topic}")
+
+    # ------------------------------------------------------------- converting
+    @staticmethod
+    def _refusal(gid: bytes, from_action: bool, kind: str, code: int, reason: str):
+        r = GoalChunk.Request(from_action=from_action, index=0, count=1, refusal_code=int(code),
+                              refusal=reason[:MAX_REFUSAL], kind=kind[:MAX_KIND])
+        r.goal_id = list(gid)
+        return [r]
+
+    def _pieces(self, gid: bytes, from_action: bool, traj: JointTrajectory, kind: str, path=(), goal=(),
+                goal_time=0.0) -> list:
+        """The GoalChunk requests of a goal: its pieces, or one piece carrying its refusal."""
+        head = GoalChunk.Request()
+        head.goal_id = list(gid)
+        head.from_action = from_action
+        head.index, head.count = 0, 1
+        try:
+            if len(kind) > MAX_KIND:
+                raise GoalRefused(codes.INVALID_GOAL, f"kind has {len(kind)} characters ({_prefix(kind)}); a "
+                                                      f"kind is a label of at most {MAX_KIND}")
+            head.kind = kind
+            check_point_count(len(traj.points))  # before anything is made from the points
+            head.joint_names = check_names("the trajectory", traj.joint_names)
+            head.path_tolerance_names, head.path_tolerance = _tolerances("path_tolerance", path)
+            head.goal_tolerance_names, head.goal_tolerance = _tolerances("goal_tolerance", goal)
+            head.goal_time_tolerance = float(goal_time)
+            head.stamp = traj.header.stamp
+            times, pos, vel, acc = trajectory_arrays(traj)
+        except GoalRefused as e:
+            return self._refusal(gid, from_action, kind, e.code, e.reason)
+        head.points = len(times)
+        head.has_velocities, head.has_accelerations = vel is not None, acc is not None
+        table = rows(times, pos, vel, acc)
+        parts = split(table)
+        head.count = piece_count(len(times), table.shape[1])
+        out = []
+        for i, data in enumerate(parts):
+            r = head if i == 0 else GoalChunk.Request(goal_id=head.goal_id, from_action=from_action, index=i,
+                                                      count=head.count)
+            r.data = data
+            out.append(r)
+        return out
+
+    async def _relay(self, pieces) -> str:
+        """Send the pieces one by one, each after the answer to the one before (at most one is
+        ever waiting in the controller's queue); '' once all are taken, else why not."""
+        while self._sending:  # one goal's pieces at a time: the controller assembles one goal
+            turn = Future()
+            self._turns.append(turn)
+            await turn
+        self._sending = True
+        try:
+            return await self._send(pieces)
+        finally:
+            self._sending = False
+            if self._turns:
+                self._turns.pop(0).set_result(None)
+
+    async def _send(self, pieces) -> str:
+        timeout = self.params.piece_timeout
+        for r in pieces:
+            fut = self.chunk_cli.call_async(r)
+            timer = self.create_timer(timeout, fut.cancel, clock=self._steady, callback_group=self.group)
+            try:
+                answer = await fut
+            finally:
+                self.destroy_timer(timer)
+            if answer is None:
+                self.chunk_cli.remove_pending_request(fut)
+                return (f"{N.CONTROLLER_NODE} did not answer piece {r.index + 1} of {r.count} of the goal within "
+                        f"{timeout:g} s (is it running?)")
+            if not answer.ok:
+                return ""  # refused: the controller ends the goal with its reason
+        return ""
+
+    # ------------------------------------------------------------------ goals
+    async def _execute(self, gh):
+        gid = bytes(gh.goal_id.uuid)
+        fut = Future()
+        self.goals[gid.hex()] = [gh, fut]
+        g = gh.request
+        big = len(g.trajectory.points) > TRIM_POINTS
+        try:
+            pieces = self._pieces(gid, True, g.trajectory, g.kind,
+                                  [t for t in g.path_tolerance], [t for t in g.goal_tolerance],
+                                  to_seconds(g.goal_time_tolerance))
+        except Exception as e:  # noqa: BLE001 - a refusal with the reason, never a lost goal
+            pieces = self._refusal(gid, True, "", codes.INVALID_GOAL, f"cannot read the goal: {type(e).__name__}: {e}")
+        # Nothing of the message is needed any more; the goal handle keeps the request for the
+        # goal's whole life: let its points go now.
+        g.trajectory = JointTrajectory()
+        g.path_tolerance, g.goal_tolerance = [], []
+        if big:
+            release_freed()
+        why = await self._relay(pieces)
+        del pieces
+        if big:
+            release_freed()
+        if why:
+            self.goals.pop(gid.hex(), None)
+            gh.abort()
+            return ExecuteTrajectory.Result(error_code=codes.INVALID_GOAL, error_string=why)
+        summary = await fut
+        if summary is None:  # shutting down
+            gh.abort()
+            return ExecuteTrajectory.Result(error_code=codes.INVALID_GOAL,
+                                            error_string=f"{NODE_NAME} stopped before the goal ended")
+        code = int(summary.error_code)
+        if code == codes.SUCCESSFUL:
+            gh.succeed()
+        elif code == codes.CANCELED and gh.is_cancel_requested:
+            gh.canceled()
+        else:
+            gh.abort()
+        return ExecuteTrajectory.Result(error_code=code, error_string=summary.error_string, summary=summary)
+
+    def on_trajectory(self, msg: JointTrajectory) -> None:
+        big = len(msg.points) > TRIM_POINTS
+        pieces = self._pieces(uuid.uuid4().bytes, False, msg, "")
+        msg.points = []
+        self.executor.create_task(self._relay(pieces))
+        del pieces
+        if big:
+            release_freed()
+
+    def _on_cancel(self, gh):
+        gid = bytes(gh.goal_id.uuid)
+        if gid.hex() not in self.goals:
+            return CancelResponse.REJECT
+        self.cancel_pub.publish(UUID(uuid=list(gid)))
+        return CancelResponse.ACCEPT
+
+    def on_event(self, ev: GoalEvent) -> None:
+        gid = bytes(ev.goal_id).hex()
+        entry = self.goals.get(gid)
+        if entry is None:
+            return
+        gh, fut = entry
+        if ev.finished:
+            self.goals.pop(gid, None)
+            if not fut.done():
+                fut.set_result(ev.summary)
+            return
+        fb = ExecuteTrajectory.Feedback(header=ev.header, joint_names=ev.joint_names,
+                                        trajectory_time=ev.trajectory_time, desired=ev.desired, actual=ev.actual,
+                                        error=ev.error)
+        try:
+            gh.publish_feedback(fb)
+        except Exception:  # noqa: BLE001 - the goal just ended on the client's side
+            pass
+
+    def close(self) -> None:
+        for gh, fut in list(self.goals.values()):
+            if not fut.done():
+                fut.cancel()
+
+
+def main(args=None) -> None:
+    # the SingleThreadedExecutor: goals are coroutines that await the controller's answers
+    sys.exit(run(ControllerIntakeNode, NODE_NAME, args, executor="single"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,28 @@
+"""Give freed heap back to the system after a huge request.
+
+glibc keeps freed memory in its arenas (and CPython's own frees end there); a process that
+converted an 80 MB message would keep its resident size grown until something else reuses
+the space. ``malloc_trim(0)`` returns every free page to the kernel; it costs a few ms, so
+the nodes call it after a large request only.
+"""
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+
+_libc = None
+
+
+def release_freed() -> bool:
+    """``malloc_trim(0)``; False where the C library has none (not glibc)."""
+    global _libc
+    if _libc is None:
+        try:
+            _libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+            _libc.malloc_trim.argtypes = (ctypes.c_size_t,)
+        except (OSError, AttributeError):
+            _libc = False
+    if not _libc:
+        return False
+    _libc.malloc_trim(0)
+    return True
