@@ -24,6 +24,8 @@ rule stay in the controller. ``ct_pid_controller`` starts this process itself (p
 """
 from __future__ import annotations
 
+import os
+from array import array
 import sys
 import uuid
 
@@ -48,7 +50,7 @@ from minjerk_interfaces.srv import GoalChunk
 
 from . import feasibility as codes
 from .feasibility import GoalRefused, check_point_count
-from .pieces import MAX_JOINTS, MAX_KIND, MAX_NAME, MAX_REFUSAL, piece_count, rows, split
+from .pieces import MAX_JOINTS, MAX_KIND, MAX_NAME, MAX_REFUSAL, piece_count, split
 
 NODE_NAME = N.CONTROLLER_INTAKE_NODE
 #: points above which a request is large enough to give its freed memory back at once
@@ -82,30 +84,61 @@ def check_names(label: str, names) -> list[str]:
     return out
 
 
-def trajectory_arrays(msg: JointTrajectory):
-    """times (K,), positions (K, m), velocities, accelerations ((K, m) or None) of a message;
-    GoalRefused(INVALID_GOAL) when the points are ragged. ``m`` is the number of joint names
-    when there are no points."""
+#: points converted per block while the message's points are let go
+BLOCK = 8192
+
+
+def goal_table(msg: JointTrajectory) -> tuple[np.ndarray, bool, bool]:
+    """The rows of a message's trajectory (:mod:`.pieces`: time_from_start, positions,
+    [velocities], [accelerations] per point) and whether it carries velocities and
+    accelerations; GoalRefused(INVALID_GOAL) when its points are ragged or do not carry one
+    value per joint name. Consumes the message's points block by block, so that the message
+    and its table are never both whole in memory (a 199,999-point message is ~200 MB of
+    Python objects, its table 30 MB)."""
     pts = msg.points
-    times = durations_to_seconds(p.time_from_start for p in pts)
-    out = []
+    K, m = len(pts), len(msg.joint_names)
+    fields = []
     for f in ("positions", "velocities", "accelerations"):
-        rows_ = [getattr(p, f) for p in pts]
-        lens = {len(r) for r in rows_}
+        lens = {len(getattr(p, f)) for p in pts}
         if f != "positions" and lens <= {0}:
-            out.append(None)
             continue
         if len(lens) > 1:
-            raise GoalRefused(codes.INVALID_GOAL, f"the points carry different numbers of {f} ({sorted(lens)[:8]}); "
-                                                  "each needs one per joint name")
-        out.append(np.array(rows_, dtype=float).reshape(len(pts), -1) if pts else
-                   np.zeros((0, len(msg.joint_names))))
-    return times, out[0], out[1], out[2]
+            raise GoalRefused(codes.INVALID_GOAL, f"the points carry different numbers of {f} "
+                                                  f"({sorted(lens)[:8]}); each needs one per joint name")
+        if pts and lens != {m}:
+            raise GoalRefused(codes.INVALID_GOAL, f"{f} must have one value per joint name at every point "
+                                                  f"({m} names), got {lens.pop()}")
+        fields.append(f)
+    table = np.empty((K, 1 + m * len(fields)))
+    done = 0
+    while pts:
+        block = pts[:BLOCK]
+        k = len(block)
+        table[done:done + k, 0] = durations_to_seconds(p.time_from_start for p in block)
+        for i, f in enumerate(fields):
+            buf = array("d")
+            for p in block:
+                buf.extend(getattr(p, f))  # array('d') from rclpy: a memcpy each
+            table[done:done + k, 1 + i * m:1 + (i + 1) * m] = np.frombuffer(buf, dtype=float).reshape(k, m)
+        del pts[:k], block
+        done += k
+    return table, "velocities" in fields, "accelerations" in fields
 
 
 def _tolerances(label, rows_):
     names = check_names(label, [t.name for t in rows_])
     return names, [float(x) for t in rows_ for x in (t.position, t.velocity)]
+
+
+def _requests(head, parts):
+    """The GoalChunk requests of a goal's pieces, each made when it is sent (one piece's copy
+    at a time)."""
+    for i, data in enumerate(parts):
+        r = head if i == 0 else GoalChunk.Request(goal_id=head.goal_id, from_action=head.from_action, index=i,
+                                                  count=head.count)
+        r.data = array("d", data.tobytes())  # the generated setter takes array('d') as it is
+        yield r
+        parts[i] = None
 
 
 class ControllerIntakeNode(Node):
@@ -167,21 +200,14 @@ class ControllerIntakeNode(Node):
             head.goal_tolerance_names, head.goal_tolerance = _tolerances("goal_tolerance", goal)
             head.goal_time_tolerance = float(goal_time)
             head.stamp = traj.header.stamp
-            times, pos, vel, acc = trajectory_arrays(traj)
+            table, head.has_velocities, head.has_accelerations = goal_table(traj)
         except GoalRefused as e:
             return self._refusal(gid, from_action, kind, e.code, e.reason)
-        head.points = len(times)
-        head.has_velocities, head.has_accelerations = vel is not None, acc is not None
-        table = rows(times, pos, vel, acc)
-        parts = split(table)
-        head.count = piece_count(len(times), table.shape[1])
-        out = []
-        for i, data in enumerate(parts):
-            r = head if i == 0 else GoalChunk.Request(goal_id=head.goal_id, from_action=from_action, index=i,
-                                                      count=head.count)
-            r.data = data
-            out.append(r)
-        return out
+        finally:
+            traj.points = []  # converted (or refused): the message's points are not needed any more
+        head.points = len(table)
+        head.count = piece_count(len(table), table.shape[1])
+        return _requests(head, split(table))
 
     async def _relay(self, pieces) -> str:
         """Send the pieces one by one, each after the answer to the one before (at most one is
@@ -229,7 +255,7 @@ class ControllerIntakeNode(Node):
         except Exception as e:  # noqa: BLE001 - a refusal with the reason, never a lost goal
             pieces = self._refusal(gid, True, "", codes.INVALID_GOAL, f"cannot read the goal: {type(e).__name__}: {e}")
         # Nothing of the message is needed any more; the goal handle keeps the request for the
-        # goal's whole life: let its points go now.
+        # goal's whole life: let it go now.
         g.trajectory = JointTrajectory()
         g.path_tolerance, g.goal_tolerance = [], []
         if big:
@@ -237,7 +263,7 @@ class ControllerIntakeNode(Node):
         why = await self._relay(pieces)
         del pieces
         if big:
-            release_freed()
+            release_freed(collect=True)
         if why:
             self.goals.pop(gid.hex(), None)
             gh.abort()
@@ -259,7 +285,6 @@ class ControllerIntakeNode(Node):
     def on_trajectory(self, msg: JointTrajectory) -> None:
         big = len(msg.points) > TRIM_POINTS
         pieces = self._pieces(uuid.uuid4().bytes, False, msg, "")
-        msg.points = []
         self.executor.create_task(self._relay(pieces))
         del pieces
         if big:
@@ -298,6 +323,9 @@ class ControllerIntakeNode(Node):
 
 
 def main(args=None) -> None:
+    # Bulk work, off the CPU the lockstep loop needs on a busy machine (converting a huge goal
+    # takes seconds of a core).
+    os.nice(10)
     # the SingleThreadedExecutor: goals are coroutines that await the controller's answers
     sys.exit(run(ControllerIntakeNode, NODE_NAME, args, executor="single"))
 

@@ -150,6 +150,8 @@ SCHEMA = (
 
 #: goals of at least this many points give their freed memory back when they end
 TRIM_POINTS = 10_000
+#: s, the interpreter's thread switch interval in this process (the default is 5 ms)
+SWITCH_INTERVAL = 0.0005
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -190,6 +192,9 @@ class CtPidControllerNode(Node):
         self.commander_id = f"{self.get_fully_qualified_name()}#{secrets.token_hex(4)}"
         self.holder = None  # never heard from the sim
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="goal-checks")
+        # A tick that needs the GIL while the checks hold it waits up to the switch interval,
+        # several times per tick (5 ms by default: tens of ms while a 200,000-point goal is checked).
+        sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
         self._checked: queue.SimpleQueue = queue.SimpleQueue()
         self._early: list = []  # (wall time, Goal) checked before the first state
         self._goals = {}  # goal id -> [from the action (else the topic), None, cancel requested]

@@ -28,14 +28,6 @@ def row_width(joints: int, has_velocities: bool, has_accelerations: bool) -> int
     return 1 + joints * (1 + int(has_velocities) + int(has_accelerations))
 
 
-def rows(times, positions, velocities=None, accelerations=None) -> np.ndarray:
-    """(K, width) rows of a trajectory's arrays (``None`` = not carried)."""
-    t = np.asarray(times, dtype=float).reshape(-1, 1)
-    cols = [t] + [np.asarray(x, dtype=float).reshape(len(t), -1) for x in (positions, velocities, accelerations)
-                  if x is not None]
-    return np.hstack(cols)
-
-
 def points_per_piece(width: int) -> int:
     return max(1, PIECE_VALUES // max(1, width))
 

@@ -9,13 +9,19 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import gc
 
 _libc = None
 
 
-def release_freed() -> bool:
-    """``malloc_trim(0)``; False where the C library has none (not glibc)."""
+def release_freed(collect: bool = False) -> bool:
+    """``malloc_trim(0)``, after a full garbage collection with ``collect`` (a refused request's
+    exception keeps its frames, and so the request, alive in a reference cycle until the
+    collector runs; it holds the interpreter for tens of ms: not in a loop process); False
+    where the C library has no malloc_trim (not glibc)."""
     global _libc
+    if collect:
+        gc.collect()
     if _libc is None:
         try:
             _libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")

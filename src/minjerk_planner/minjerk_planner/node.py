@@ -68,6 +68,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from minjerk_common import names
 from minjerk_common.joints import JointMismatch, vector_by_name
+from minjerk_common.memory import release_freed
 from minjerk_common.params import Param, ParameterError, ParameterSet
 from minjerk_common.spin import run
 from minjerk_common.stamps import seconds_to_ns, set_ns, split_ns, to_ns
@@ -115,6 +116,8 @@ PLAN_WORKERS = 2
 #: on the service thread itself (cheaper than the hand-over to a planning thread:
 #: bench/README.md); every other request goes to the pool.
 INLINE_SAMPLES = 2000
+#: values in a request's arrays above which its freed memory is given back once it is answered
+TRIM_VALUES = 100_000
 
 
 ERROR_CODES = ("SUCCESSFUL", "INVALID_GOAL", "INVALID_JOINTS", "OLD_HEADER_TIMESTAMP", "PATH_TOLERANCE_VIOLATED",
@@ -294,6 +297,18 @@ class PlanService:
         self.pool.submit(fn, *args).add_done_callback(done)
         return fut
 
+    def _release_later(self) -> None:
+        """Give the freed heap back (malloc_trim) once rclpy has let a huge request go: its
+        arrays would otherwise stay resident (README, "Huge requests": +77 MB after 10^7 goal
+        joints)."""
+        timer = None
+
+        def fire():
+            self.node.destroy_timer(timer)
+            release_freed(collect=True)
+
+        timer = self.node.create_timer(0.5, fire, callback_group=self.group)
+
     def _after(self, seconds: float, fut: Future | None = None, value=None):
         """(future, timer): the future is done with ``value`` after ``seconds`` unless
         something else settled it first; cancel the timer when it is not needed."""
@@ -326,6 +341,8 @@ class PlanService:
 
     async def _on_plan(self, req, resp):
         owner = self.owner
+        if sum(map(len, (req.goal_joints, req.start_joints, req.via_joints, req.via_poses))) > TRIM_VALUES:
+            self._release_later()
         if not (len(req.goal_joints) or len(req.goal_p) or len(req.goal_n) or len(req.goal_o) or len(req.goal_a)):
             # what clients send to check that responses reach them: answered at once, not logged
             resp.success, resp.message = False, "no goal: give goal_joints or goal_p, goal_n, goal_o, goal_a"

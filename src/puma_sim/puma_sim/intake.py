@@ -12,6 +12,7 @@ reset (count, finite, within the limits) and answers with its own message.
 """
 from __future__ import annotations
 
+import os
 import sys
 
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -71,7 +72,7 @@ class SimIntakeNode(Node):
         if why is not None:
             request.positions = []  # nothing of it is needed any more
             if count > TRIM_VALUES:
-                release_freed()
+                release_freed(collect=True)
             self.get_logger().warning(why, throttle_duration_sec=2.0)
             response.success, response.message = False, why
             return response
@@ -92,6 +93,7 @@ class SimIntakeNode(Node):
 
 
 def main(args=None) -> None:
+    os.nice(10)  # bulk work (a huge request takes a core for a while), off the loop's CPU
     # the SingleThreadedExecutor: the reset callback is a coroutine (it awaits the simulator)
     sys.exit(run(SimIntakeNode, NODE_NAME, args, executor="single"))
 
