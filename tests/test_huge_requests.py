@@ -234,6 +234,9 @@ def test_huge_requests_neither_stall_the_loop_nor_keep_memory(suite, rclpy_node)
         for name, (before, peak, held) in memory[label].items():
             report.append(f"    {name:<26} before {before / MB:7.1f} MB  peak +{(peak - before) / MB:6.1f} MB  "
                           f"held +{(held - before) / MB:6.1f} MB")
+    for label, a in answers.items():
+        if a is not None:
+            report.append(f"{label}: {getattr(a, 'error_string', None) or getattr(a, 'message', '')}"[:300])
     text = "\n".join(report)
     print(text)
 
