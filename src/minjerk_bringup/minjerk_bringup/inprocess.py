@@ -206,7 +206,7 @@ class ClosedLoop:
         from minjerk_common.stamps import seconds_to_ns, split_ns
 
         sec, nsec = split_ns(seconds_to_ns(time))
-        times = sec.astype(float) + nsec * 1e-9  # as trajectory_arrays reads time_from_start
+        times = sec.astype(float) + nsec * 1e-9  # as the front door (intake.goal_table) reads time_from_start
         limits, dynamics = self.limits(checks)
         traj = check_trajectory(self.joint_names, self.joint_names, times, np.asarray(q, float),
                                 np.asarray(qd, float), np.asarray(qdd, float), limits, dynamics,
