@@ -209,7 +209,7 @@ class ControllerIntakeNode(Node):
         head.count = piece_count(len(table), table.shape[1])
         return _requests(head, split(table))
 
-    async def _relay(self, pieces) -> str:
+    async def _relay(self, pieces, canceled=lambda: False) -> str:
         """Send the pieces one by one, each after the answer to the one before (at most one is
         ever waiting in the controller's queue); '' once all are taken, else why not."""
         while self._sending:  # one goal's pieces at a time: the controller assembles one goal
@@ -218,15 +218,18 @@ class ControllerIntakeNode(Node):
             await turn
         self._sending = True
         try:
-            return await self._send(pieces)
+            return await self._send(pieces, canceled)
         finally:
             self._sending = False
             if self._turns:
                 self._turns.pop(0).set_result(None)
 
-    async def _send(self, pieces) -> str:
+    async def _send(self, pieces, canceled) -> str:
         timeout = self.params.piece_timeout
         for r in pieces:
+            if r.index == 0 and canceled():  # canceled while it waited for its turn: it never starts
+                r = self._refusal(bytes(r.goal_id), r.from_action, r.kind, codes.CANCELED,
+                                  "canceled before it started")[0]
             fut = self.chunk_cli.call_async(r)
             timer = self.create_timer(timeout, fut.cancel, clock=self._steady, callback_group=self.group)
             try:
@@ -237,7 +240,7 @@ class ControllerIntakeNode(Node):
                 self.chunk_cli.remove_pending_request(fut)
                 return (f"{N.CONTROLLER_NODE} did not answer piece {r.index + 1} of {r.count} of the goal within "
                         f"{timeout:g} s (is it running?)")
-            if not answer.ok:
+            if not answer.ok or r.refusal_code:
                 return ""  # refused: the controller ends the goal with its reason
         return ""
 
@@ -260,8 +263,10 @@ class ControllerIntakeNode(Node):
         g.path_tolerance, g.goal_tolerance = [], []
         if big:
             release_freed()
-        why = await self._relay(pieces)
+        why = await self._relay(pieces, lambda: gh.is_cancel_requested)
         del pieces
+        if gh.is_cancel_requested:  # again: the first cancel may have reached the controller before the goal
+            self.cancel_pub.publish(UUID(uuid=list(gid)))
         if big:
             release_freed(collect=True)
         if why:
