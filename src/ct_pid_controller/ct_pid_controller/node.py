@@ -46,7 +46,6 @@ import queue
 import secrets
 import sys
 import time
-import uuid
 from array import array
 from concurrent.futures import ThreadPoolExecutor
 
