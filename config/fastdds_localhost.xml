@@ -2,9 +2,10 @@
 <!-- Keeps every DDS participant of the suite on this machine: shared memory plus
      UDPv4 bound to 127.0.0.1, no multicast, the only initial peer 127.0.0.1.
      Fast DDS 2.14 (Jazzy) reads it from FASTRTPS_DEFAULT_PROFILES_FILE.
-     The endpoint profiles below apply because scripts/env.sh sets RMW_FASTRTPS_USE_QOS_FROM_XML=1
-     (otherwise rmw_fastrtps imposes its own history memory policy and publish mode; the ROS QoS a
-     node asks for - reliability, durability, history, depth - still applies either way). -->
+     The endpoint profiles below apply to the processes that set RMW_FASTRTPS_USE_QOS_FROM_XML=1:
+     the front doors and the planner, which take huge requests (minjerk_common.memory); elsewhere
+     rmw_fastrtps imposes its own history memory policy and publish mode. The ROS QoS a node asks
+     for (reliability, durability, history, depth) applies either way. -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
     <transport_descriptor>
@@ -40,12 +41,13 @@
        own choice, PREALLOCATED_WITH_REALLOC, grows a history's payloads to the largest sample
        ever received and keeps them: one 10^7-double request left +77 MB resident in its server
        for good (DYNAMIC_REUSABLE keeps it too); with DYNAMIC, +0 MB (README, "Huge requests").
-       ASYNCHRONOUS: rmw_fastrtps' default publish mode, kept. -->
+       SYNCHRONOUS: rmw_fastrtps' default publish mode (RMW_FASTRTPS_PUBLICATION_MODE unset), kept:
+       the lockstep loop sends each message from its own thread, no hand-over. -->
   <data_writer profile_name="minjerk_writer" is_default_profile="true">
     <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     <qos>
       <publishMode>
-        <kind>ASYNCHRONOUS</kind>
+        <kind>SYNCHRONOUS</kind>
       </publishMode>
     </qos>
   </data_writer>

@@ -4,8 +4,6 @@ _mj_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # The one rule: DDS discovery never leaves this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export FASTRTPS_DEFAULT_PROFILES_FILE="$_mj_root/config/fastdds_localhost.xml"
-# The profile's endpoint settings (history memory policy: what a huge request leaves behind) apply.
-export RMW_FASTRTPS_USE_QOS_FROM_XML=1
 export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
 export MINJERK_ROOT="$_mj_root"
 # shellcheck disable=SC1091

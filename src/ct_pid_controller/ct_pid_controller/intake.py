@@ -40,7 +40,7 @@ from trajectory_msgs.msg import JointTrajectory
 from unique_identifier_msgs.msg import UUID
 
 from minjerk_common import names as N
-from minjerk_common.memory import release_freed
+from minjerk_common.memory import payloads_freed_once_taken, release_freed
 from minjerk_common.params import Param, ParameterSet
 from minjerk_common.spin import run
 from minjerk_common.stamps import durations_to_seconds, to_seconds
@@ -331,6 +331,7 @@ def main(args=None) -> None:
     # Bulk work, off the CPU the lockstep loop needs on a busy machine (converting a huge goal
     # takes seconds of a core).
     os.nice(10)
+    payloads_freed_once_taken()  # a huge request leaves no payload behind
     # the SingleThreadedExecutor: goals are coroutines that await the controller's answers
     sys.exit(run(ControllerIntakeNode, NODE_NAME, args, executor="single"))
 

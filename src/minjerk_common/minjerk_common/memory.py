@@ -1,5 +1,11 @@
 """Give freed heap back to the system after a huge request.
 
+:func:`payloads_freed_once_taken`: a process that takes huge requests (the front doors, the
+planner) lets config/fastdds_localhost.xml's history memory policy (DYNAMIC) apply to it:
+rmw_fastrtps otherwise imposes PREALLOCATED_WITH_REALLOC, which keeps every history's largest
+payload for good (+77 MB after one 10^7-double request). The lockstep loop's processes keep
+rmw's own settings.
+
 glibc keeps freed memory in its arenas (and CPython's own frees end there); a process that
 converted an 80 MB message would keep its resident size grown until something else reuses
 the space. ``malloc_trim(0)`` returns every free page to the kernel; it costs a few ms, so
@@ -10,6 +16,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import gc
+import os
 
 _libc = None
 
@@ -32,3 +39,10 @@ def release_freed(collect: bool = False) -> bool:
         return False
     _libc.malloc_trim(0)
     return True
+
+
+def payloads_freed_once_taken() -> None:
+    """Call before rclpy.init: this process's endpoints take the Fast DDS profile's endpoint
+    settings (``RMW_FASTRTPS_USE_QOS_FROM_XML=1``; the ROS QoS a node asks for still applies),
+    unless the environment says otherwise."""
+    os.environ.setdefault("RMW_FASTRTPS_USE_QOS_FROM_XML", "1")

@@ -68,7 +68,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from minjerk_common import names
 from minjerk_common.joints import JointMismatch, vector_by_name
-from minjerk_common.memory import release_freed
+from minjerk_common.memory import payloads_freed_once_taken, release_freed
 from minjerk_common.params import Param, ParameterError, ParameterSet
 from minjerk_common.spin import run
 from minjerk_common.stamps import seconds_to_ns, set_ns, split_ns, to_ns
@@ -591,6 +591,7 @@ class PlannerNode(Node):
 def main(args=None):
     import sys
 
+    payloads_freed_once_taken()  # a huge request leaves no payload behind (minjerk_common.memory)
     sys.exit(run(lambda: PlannerNode(), names.PLANNER_NODE, args))
 
 

@@ -20,7 +20,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from minjerk_common import names
-from minjerk_common.memory import release_freed
+from minjerk_common.memory import payloads_freed_once_taken, release_freed
 from minjerk_common.params import Param, ParameterSet
 from minjerk_common.spin import run
 from minjerk_interfaces.srv import BoundedReset, Reset
@@ -94,6 +94,7 @@ class SimIntakeNode(Node):
 
 def main(args=None) -> None:
     os.nice(10)  # bulk work (a huge request takes a core for a while), off the loop's CPU
+    payloads_freed_once_taken()  # a huge request leaves no payload behind
     # the SingleThreadedExecutor: the reset callback is a coroutine (it awaits the simulator)
     sys.exit(run(SimIntakeNode, NODE_NAME, args, executor="single"))
 
