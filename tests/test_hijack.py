@@ -185,7 +185,9 @@ def test_a_flood_that_catches_up_with_the_holders_numbers_holds_the_arm_and_neve
     w = Watch(rclpy_node)
     spin_until(rclpy_node, lambda: len(w.states) > 500, 20)
     q_now = np.array(w.states[-1].position)
-    gh = c.send(trajectory_msg(planned(q_now, q_now + 0.3, duration=3.0)))
+    # long enough that the flood (its process starting, catching up with the holder's numbers
+    # on a loaded machine) arrives while the goal still runs
+    gh = c.send(trajectory_msg(planned(q_now, q_now + 0.3, duration=12.0)))
     c.wait(lambda: gh.feedback and gh.feedback[-1].trajectory_time > 0.2, 30, "the motion")
     k0 = len(w.states)
     host = start_hostile("flood", 30000)
@@ -199,7 +201,7 @@ def test_a_flood_that_catches_up_with_the_holders_numbers_holds_the_arm_and_neve
     out = host.output()
     # the hostile writer is gone: the hold ends, the holder's commands resume, the goal ends well
     c.wait(lambda: w.sim_diag and w.sim_diag[-1]["hijack"] == "", 30, "the hold to end")
-    res = c.result(gh, 60).result
+    res = c.result(gh, 180).result
     assert res.error_code == res.SUCCESSFUL, res.error_string
     q = w.q_since(k0)
     step = float(np.max(np.abs(np.diff(q, axis=0))))

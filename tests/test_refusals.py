@@ -61,9 +61,13 @@ def test_controller_goals_and_parameters(arm):  # noqa: F811
 
     r = c.result(c.send(_hold_goal(Q0), path_tolerance=[JointTolerance(name=HUGE, position=0.1)]))
     assert r.result.error_code == codes.INVALID_JOINTS and len(r.result.error_string) < MAX_REFUSAL
-    # kind stays a free label: a huge one runs, and is logged short
+    # kind stays a free label, of at most 256 characters (the front door's bound): a huge one
+    # is refused, quoted short; one of 256 runs
     r = c.result(c.send(_hold_goal(Q0), kind=HUGE))
-    assert r.result.error_code == codes.SUCCESSFUL, r.result.error_string
+    assert r.result.error_code == codes.INVALID_GOAL, r.result.error_string[:300]
+    assert "(1000000 characters)" in r.result.error_string and len(r.result.error_string) < MAX_REFUSAL
+    r = c.result(c.send(_hold_goal(Q0), kind="k" * 256))
+    assert r.result.error_code == codes.SUCCESSFUL, r.result.error_string[:300]
     # an enumerated parameter: an unknown value refused with the known ones, quoted short
     for bad in ("bogus", HUGE, "\x1b[2J"):
         res = _set(c.node, "ct_pid_controller", new_trajectory_policy=bad)
@@ -75,7 +79,8 @@ def test_controller_goals_and_parameters(arm):  # noqa: F811
     assert _set(c.node, "ct_pid_controller", new_trajectory_policy="reject").successful
     # the sim's Reset: plain reasons, the node's own words
     for positions, words in (([], "must have 6 values"), ([math.nan] * 6, "must be finite"),
-                             ([0.0] * 10**6, "must have 6 values"), ([100.0] * 6, "outside the joint limits")):
+                             ([0.0] * 10**6, "1000000 positions"), ([0.0] * 7, "must have 6 values"),
+                             ([100.0] * 6, "outside the joint limits")):
         fut = c.reset_cli.call_async(c.Reset.Request(positions=positions))
         c.wait(fut.done, 30, "the reset's answer")
         m = fut.result().message

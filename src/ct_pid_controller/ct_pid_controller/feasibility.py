@@ -123,7 +123,10 @@ def _fmt(x: float) -> str:
 
 
 def check_point_count(K: int) -> None:
-    """GoalRefused above :data:`MAX_POINTS` (the front door asks this before it converts a goal)."""
+    """GoalRefused for no point or above :data:`MAX_POINTS` (the front door asks this before it
+    converts a goal, and before its joint names: an empty goal is told it is empty)."""
+    if K == 0:
+        raise GoalRefused(INVALID_GOAL, "the trajectory has no points")
     if K > MAX_POINTS:
         raise GoalRefused(INVALID_GOAL, f"the trajectory has {K} points; the controller accepts at "
                                         f"most {MAX_POINTS} (split it or sample it more coarsely)")

@@ -40,6 +40,7 @@ from trajectory_msgs.msg import JointTrajectory
 from unique_identifier_msgs.msg import UUID
 
 from minjerk_common import names as N
+from minjerk_common.quoting import quote
 from minjerk_common.memory import payloads_freed_once_taken, release_freed
 from minjerk_common.params import Param, ParameterSet
 from minjerk_common.spin import run
@@ -67,10 +68,6 @@ SCHEMA = (
 EVENT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def _prefix(text: str, n: int = 32) -> str:
-    return repr(text[:n]) + ("..." if len(text) > n else "")
-
-
 def check_names(label: str, names) -> list[str]:
     """The joint names of a goal within GoalChunk's bounds, or GoalRefused(INVALID_JOINTS)."""
     if len(names) > MAX_JOINTS:
@@ -79,8 +76,8 @@ def check_names(label: str, names) -> list[str]:
     out = [str(x) for x in names]
     for x in out:
         if len(x) > MAX_NAME:
-            raise GoalRefused(codes.INVALID_JOINTS, f"{label} has a joint name of {len(x)} characters "
-                                                    f"({_prefix(x)}); no joint name is longer than {MAX_NAME}")
+            raise GoalRefused(codes.INVALID_JOINTS, f"{label} has a joint name {quote(x)}; no joint name "
+                                                    f"is longer than {MAX_NAME} characters")
     return out
 
 
@@ -104,7 +101,7 @@ def goal_table(msg: JointTrajectory) -> tuple[np.ndarray, bool, bool]:
             continue
         if len(lens) > 1:
             raise GoalRefused(codes.INVALID_GOAL, f"the points carry different numbers of {f} "
-                                                  f"({sorted(lens)[:8]}); each needs one per joint name")
+                                                  f"(from {min(lens)} to {max(lens)}); each needs one per joint name")
         if pts and lens != {m}:
             raise GoalRefused(codes.INVALID_GOAL, f"{f} must have one value per joint name at every point "
                                                   f"({m} names), got {lens.pop()}")
@@ -191,7 +188,7 @@ class ControllerIntakeNode(Node):
         head.index, head.count = 0, 1
         try:
             if len(kind) > MAX_KIND:
-                raise GoalRefused(codes.INVALID_GOAL, f"kind has {len(kind)} characters ({_prefix(kind)}); a "
+                raise GoalRefused(codes.INVALID_GOAL, f"kind {quote(kind)} is too long; a "
                                                       f"kind is a label of at most {MAX_KIND}")
             head.kind = kind
             check_point_count(len(traj.points))  # before anything is made from the points

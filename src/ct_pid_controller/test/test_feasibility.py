@@ -208,10 +208,19 @@ def _message(names, points):
 
 
 def _check_message(msg):
-    from ct_pid_controller.node import trajectory_arrays
+    """A goal message through the front door's conversion (ct_pid_controller.intake), then the
+    controller's checks: the path every ExecuteTrajectory goal takes."""
+    from ct_pid_controller.feasibility import check_point_count
+    from ct_pid_controller.intake import check_names, goal_table
 
-    times, pos, vel, acc = trajectory_arrays(msg)
-    return check_trajectory(msg.joint_names, NAMES, times, pos, vel, acc, LIM)
+    check_point_count(len(msg.points))
+    names = check_names("the trajectory", msg.joint_names)
+    table, has_v, has_a = goal_table(msg)
+    m = len(names)
+    cols = [table[:, 1 + i * m:1 + (i + 1) * m] for i in range(1 + has_v + has_a)]
+    vel = cols[1] if has_v else None
+    acc = cols[1 + has_v] if has_a else None
+    return check_trajectory(names, NAMES, table[:, 0], cols[0], vel, acc, LIM)
 
 
 @pytest.mark.parametrize("names", [NAMES, []])
@@ -224,8 +233,11 @@ def test_an_empty_goal_is_refused_as_having_no_points(names):
 def test_refusals_quote_a_client_s_strings_and_lists_short():
     huge = "x" * 10**6
     cases = [(_message([huge] + NAMES[1:], [Q0]), "(1000000 characters)"),
-             (_message(NAMES + [f"extra_{k}" for k in range(10**5)], [Q0]), "in all"),
-             (_message([NAMES[0]] * 10**5, [Q0]), "repeat"),
+             # more joint names than a goal may carry: refused by their count, before any is listed
+             (_message(NAMES + [f"extra_{k}" for k in range(10**5)], [Q0]), "100006 joint names"),
+             (_message([NAMES[0]] * 10**5, [Q0]), "100000 joint names"),
+             (_message(NAMES + [f"extra_{k}" for k in range(30)], [[0.0] * 36]), "in all"),
+             (_message([NAMES[0]] * 40, [[0.0] * 40]), "repeat"),
              # every point a different number of positions: the counts are not listed one by one
              (_message(NAMES, [[0.0] * k for k in range(1, 3000)]), "from 1 to 2999")]
     for msg, words in cases:
