@@ -12,14 +12,14 @@ redundancy resolution (the null-space motion is the one this equation gives, a f
 request alone). Every point is Newton-corrected onto its pose (least-norm steps, so the
 null-space part is kept) to ``NEWTON_TOL``.
 
-Derivatives are analytic: with ``A = J J^T``, ``A y = X'``, differentiating ``g' = J^T y``
-along the path gives ``g''`` from ``J'`` and ``g'''`` from ``J''`` (``puma_description.chain``);
-no difference stencil, so g, g', g'', g''' agree to round-off.
+Derivatives are analytic, from J and its rates J', J'' along the path (``puma_description.chain``;
+``path.CartesianPath._derivatives_at``, shared with the PUMA's closed-form path): no difference
+stencil, so g, g', g'', g''' agree to round-off.
 
 Construction integrates the equation with error control (DOP853; each node corrected), then
-represents the path between the nodes by septic Hermite pieces through (g, g', g'', g''') at
-them; where a piece leaves the line by more than ``HERMITE_TOL`` at its middle, a node is added
-there. The check grid (``path.CHECK_INTERVALS`` + 1 points) and every evaluation read the
+represents the path between the nodes by the septic Hermite pieces of ``path.CartesianPath``
+through (g, g', g'', g''') at them; where a piece leaves the line by more than
+``path.HERMITE_TOL`` at its middle, a node is added there. The check grid (``path.CHECK_INTERVALS`` + 1 points) and every evaluation read the
 pieces (no IK after construction). It refuses the
 path (IKError, with the path parameter, the joint and the value) where a point leaves the
 joint limits, where the Jacobian's smallest singular value drops below ``SINGULAR_TOL`` (a
@@ -36,12 +36,8 @@ from . import kinematics as kin
 from .path import CHECK_INTERVALS, MAX_STEP, CartesianPath
 
 # The continuation's longest step (a fraction of the path); its error control takes shorter ones
-# where the joint image curves. Nodes the interpolant adds are at least 1 / COARSE_STEPS_MAX apart.
+# where the joint image curves (the pieces' refinement, path.CartesianPath._fit, adds nodes).
 NODE_STEP = 0.125
-COARSE_STEPS_MAX = 4800
-# The interpolant between nodes must reach its pose within this at every interval's middle,
-# else a node is added there (from the integrator's dense output, corrected).
-HERMITE_TOL = 1e-11
 ODE_RTOL = 1e-11
 ODE_ATOL = 1e-12
 # Joint rate (rad per unit of path parameter) beyond which the continuation stops: a singularity.
@@ -57,24 +53,6 @@ CONVERGED = 1e-10
 # point is at a singularity: the joint rates for a bounded tool speed grow as 1 / sigma_min.
 SINGULAR_TOL = 1e-3
 NUMERIC_CONFIGURATIONS = ("", "nearest")
-
-
-def _hermite_inverse():
-    """The 8x8 map from (p, p', p'', p''') at t = 0 and t = 1 to the coefficients of the
-    degree-7 polynomial in t that has them."""
-    M = np.zeros((8, 8))
-    for j in range(4):
-        for i in range(j, 8):
-            fall = float(np.prod(np.arange(i - j + 1, i + 1)))
-            M[4 + j, i] = fall  # the j-th derivative at t = 1
-        M[j, j] = float(np.prod(np.arange(1, j + 1)))  # at t = 0
-    return np.linalg.inv(M)
-
-
-_HERMITE_INV = _hermite_inverse()
-# _FALLING[j, i] = i! / (i - j)! for i >= j (else 0)
-_FALLING = np.array([[float(np.prod(np.arange(i - j + 1, i + 1))) if i >= j else 0.0 for i in range(8)]
-                     for j in range(4)])
 
 
 def parse_configuration(c) -> str:
@@ -154,7 +132,6 @@ class ContinuationPath(CartesianPath):
             raise kin.IKError("q_start is outside the joint limits")
         self.q_start, self.configuration = q, ""
         self._set_line(T0, T1, n)
-        self.twist = np.concatenate([self.p1 - self.p0, self._R0m @ self._w])
         self._solve_grid()
         self._ready = True
         key = getattr(self, "_cache_key", None)
@@ -281,9 +258,7 @@ class ContinuationPath(CartesianPath):
 
     def _solve_grid(self):
         if self.is_point:
-            D = np.zeros((4, 2, self.dof))
-            D[0] = self.q_start
-            self._set_pieces(np.array([0.0, 1.0]), D)
+            self._set_rest()
             self.goal_joints = self.q_start.copy()
         else:
             s_nodes, nodes = self._continue()
@@ -291,37 +266,7 @@ class ContinuationPath(CartesianPath):
             if e is not None:
                 raise e
             self.goal_joints = nodes[-1].copy()
-            D = self._derivatives_at(nodes, 3)
-            h_min = 1.0 / COARSE_STEPS_MAX
-            while True:
-                self._set_pieces(s_nodes, D)
-                # The interpolant's worst point is mid-interval: it must reach its pose there;
-                # where it does not, a node is added in the middle (the others stay as they are,
-                # so the goal is the same whatever the refinement).
-                mid = 0.5 * (s_nodes[1:] + s_nodes[:-1])
-                qm = self._hermite(mid, 0)[0]
-                err = np.abs(pose_error(self.pose(mid), self._kin.fkine(qm))).max(axis=-1)
-                bad = np.flatnonzero(~(err <= HERMITE_TOL))
-                if not bad.size:
-                    e = self._refuse_at(mid, qm)
-                    if e is not None:
-                        raise e
-                    break
-                h = np.diff(s_nodes)
-                if h[bad].min() < 2 * h_min:
-                    k = int(bad[np.argmin(h[bad])])
-                    raise kin.IKError(f"at {self._where(mid[k])}: the joint image curves too fast to follow "
-                                      f"(interpolation error {err[k]:.2g} at a step of {h[k]:.2g}): near a "
-                                      "singularity")
-                guess = self._hermite(mid[bad], 0)[0] if self._dense is None else self._dense(mid[bad]).T
-                new = np.array([self._correct_one(g, m)[0] for g, m in zip(guess, mid[bad])])
-                e = self._refuse_at(mid[bad], new)
-                if e is not None:
-                    raise e
-                s_nodes = np.concatenate([s_nodes, mid[bad]])
-                order = np.argsort(s_nodes, kind="stable")
-                s_nodes = s_nodes[order]
-                D = np.concatenate([D, self._derivatives_at(new, 3)], axis=1)[:, order]
+            self._fit(s_nodes, self._derivatives_at(nodes, 3), self._correct_nodes)
         s = np.arange(CHECK_INTERVALS + 1) / CHECK_INTERVALS
         self.s_grid = s
         self.grid = self._hermite(s, 3)
@@ -335,68 +280,17 @@ class ContinuationPath(CartesianPath):
                               f"{np.rad2deg(jump[j, n]):.1f} deg between neighbouring path points "
                               "(a singularity between them)")
 
-    # ------------------------------------------------------------------ the interpolant
-    def _set_pieces(self, s_nodes, D):
-        """Septic Hermite pieces through ``D`` = (g, g', g'', g''') at the nodes: per interval the
-        degree-7 polynomial with those four values at both ends (the derivatives of one
-        polynomial, so g and its derivatives agree to round-off everywhere)."""
-        self._nodes, self._s_nodes = D[0], s_nodes
-        h = np.diff(s_nodes)
-        scale = h[None, :, None] ** np.arange(4)[:, None, None]
-        ends = np.concatenate([D[:, :-1] * scale, D[:, 1:] * scale])  # (8, K, n): left j = 0..3, right
-        self._coef = np.einsum("ij,jkn->kin", _HERMITE_INV, ends)  # (K, 8, n): powers of the local t
-        self._h = h
+    def _correct_nodes(self, s, guess):
+        """New nodes of the refinement: predicted by the integrator's dense output (a redundant
+        arm's null-space motion is the integral's) or by the pieces, then corrected onto their poses."""
+        if self._dense is not None:
+            guess = self._dense(s).T
+        return np.array([self._correct_one(g, m)[0] for g, m in zip(guess, s)])
 
-    def _hermite(self, s, order):
-        """``(order + 1, N, n)`` from the pieces at ``s`` (N,) in [0, 1]."""
-        s = np.asarray(s, dtype=float)
-        K = self._h.size
-        k = np.clip(np.searchsorted(self._s_nodes, s, side="right") - 1, 0, K - 1)
-        h = self._h[k]
-        t = (s - self._s_nodes[k]) / h
-        C = self._coef[k]  # (N, 8, n)
-        tp = t[:, None] ** np.arange(8)  # (N, 8)
-        out = np.empty((order + 1,) + s.shape + (self.dof,))
-        for j in range(order + 1):  # d^j/dt^j of sum_i c_i t^i, then / h^j
-            w = tp[:, :8 - j] * _FALLING[j, j:]  # t^(i - j) i! / (i - j)!
-            out[j] = np.einsum("ni,nid->nd", w, C[:, j:]) / (h[:, None] ** j)
-        return out
-
-    # ------------------------------------------------------------------ derivatives
-    def _derivatives_at(self, q, order):
-        """``(order + 1, N, n)``: g and its analytic derivatives at the path points ``q`` (N, n)."""
-        out = np.zeros((order + 1,) + q.shape)
-        out[0] = q
-        if order == 0 or self.is_point:
-            return out
-        kin_ = self._kin
-        frames = kin_.frames(q)
-        J = kin_._jacobian(*frames)
-        Jt = np.swapaxes(J, -1, -2)
-        A = J @ Jt
-        X1 = np.broadcast_to(self.twist, q.shape[:-1] + (6,))[..., None]
-        y = np.linalg.solve(A, X1)
-        g1 = (Jt @ y)[..., 0]
-        out[1] = g1
-        if order == 1:
-            return out
-        J1, _ = kin_.rates(frames, g1)
-        J1t = np.swapaxes(J1, -1, -2)
-        dA = J1 @ Jt + J @ J1t
-        y1 = np.linalg.solve(A, -(dA @ y))
-        g2 = (J1t @ y + Jt @ y1)[..., 0]
-        out[2] = g2
-        if order == 2:
-            return out
-        _, J2 = kin_.rates(frames, g1, g2)
-        J2t = np.swapaxes(J2, -1, -2)
-        ddA = J2 @ Jt + 2.0 * (J1 @ J1t) + J @ J2t
-        y2 = np.linalg.solve(A, -(ddA @ y) - 2.0 * (dA @ y1))
-        out[3] = (J2t @ y + 2.0 * (J1t @ y1) + Jt @ y2)[..., 0]
-        return out
-
-    def _evaluate(self, s, order):
-        return self._hermite(s, order)
+    def _check_points(self, s, q):
+        e = self._refuse_at(s, q)
+        if e is not None:
+            raise e
 
     # ------------------------------------------------------------------ checks
     def check_joints(self, q, where=None):

@@ -95,6 +95,24 @@ def _check_table_structure(table):
         raise ValueError("table does not have the PUMA 560 structure the closed-form IK assumes")
 
 
+_CHAINS: dict = {}  # id(table) -> (weakref, ChainKinematics)
+
+
+def chain_kinematics(table):
+    """The closed form's FK as a :class:`puma_description.chain.ChainKinematics` (built from the
+    DH numbers, once per table): its Jacobian and rates are the derivatives of :func:`fkine`,
+    which the analytic derivatives of a Cartesian path need."""
+    hit = _CHAINS.get(id(table))
+    if hit is not None and hit[0]() is table:
+        return hit[1]
+    from puma_description.chain import ChainKinematics
+
+    _check_table(table)
+    k = ChainKinematics.from_dh(table.a, table.d, table.alpha, table.offset, table.tool_xyz)
+    _CHAINS[id(table)] = (weakref.ref(table), k)
+    return k
+
+
 def _dh(theta, a, d, alpha):
     """Link transforms ``Rz(theta) Tz(d) Tx(a) Rx(alpha)``, shape ``theta.shape + (4, 4)``."""
     ct, st = np.cos(theta), np.sin(theta)

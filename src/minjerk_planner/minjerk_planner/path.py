@@ -13,44 +13,81 @@ with ``s`` an array ``(N,)`` in ``path_interval`` = [0, 1] and ``order``
 0..3 returns ``(N, dof)`` joint-space ``g, g', g'', g'''`` (derivatives with
 respect to ``s``); a scalar ``s`` gives ``(dof,)``.
 
-Construction solves the IK once on a check grid of the whole segment and
-refuses the path (IKError, naming where) if a point is out of reach, outside
-the joint limits, near a singularity (``kinematics.SINGULAR_TOL``) or if the
-IK jumps between neighbouring grid points (a singularity crossed between
-them). The grid's spacing is a third of the difference step, so the stencil
-points of every grid point are grid points: the derivatives on the grid
-(``grid``) cost no further IK.
+Construction solves the IK once on a check grid of the whole segment
+(``CHECK_INTERVALS`` + 1 points) and refuses the path (IKError, naming where,
+the joint and the value) if a point is out of reach, outside the joint limits,
+near a singularity (``kinematics.SINGULAR_TOL``) or if the IK jumps between
+neighbouring grid points (a singularity crossed between them).
 
-Derivatives are central differences in ``s`` with step ``FD_STEP`` (points
-``s + k h``, ``|k| <= 3``, the line extended by ``3 h`` beyond its ends for
-them): g' and g'' of 6th order, g''' of 4th; round-off ~1e-16 / h^k. g' and g''
-must agree with g far below 1e-9: a controller that interpolates (q, q', q'')
-samples a fraction of a millisecond apart reads their disagreement as jerk.
-Evaluation works in chunks of ``CHUNK`` points so the working memory stays
-bounded for any number of points.
+Derivatives are analytic, from the Jacobian J and its rates J', J'' along the path
+(``puma_description.chain``; for the PUMA the closed form's own DH chain,
+``kinematics.chain_kinematics``). The tool's twist along the line is the constant
+``X' = [p1 - p0; R0 w]`` (``X'' = X''' = 0``), so ``J g' = X'``, ``J g'' = -J' g'`` and
+``J g''' = -J'' g' - 2 J' g''`` (a redundant arm: the least-norm version, ``_derivatives_at``).
+The path is a chain of septic Hermite pieces through (g, g', g'', g''') at nodes (for the
+PUMA every ``NODE_GRID_STEPS``-th grid point); where a piece misses its pose by more than
+``HERMITE_TOL`` at its middle, or (the PUMA: its closed form is cheap at every middle) where
+its g^(k) there differ from the IK's and their analytic derivatives by more than
+``PIECE_TOL`` / h^k, a node is added there. So g, g', g'', g''' are the derivatives of one
+polynomial per piece and agree to round-off (a controller that interpolates (q, q', q'')
+samples a fraction of a millisecond apart reads any disagreement as jerk; the difference
+stencils used before were off by up to 2e-3 of the peak g''' on the hardest-curving of
+test_path's random lines), and no IK is
+solved after construction. ``continuation.ContinuationPath`` (numeric IK) shares the
+derivatives, the pieces and their refinement. Evaluation works in chunks of ``CHUNK``
+points so the working memory stays bounded for any number of points.
 """
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from puma_description.chain import pose_error
+
 from . import kinematics as kin
 
-FD_STEP = 2.5e-3
-# Check grid: s = k / CHECK_INTERVALS, k = 0..CHECK_INTERVALS; FD_STEP is GRID_PER_STEP grid steps.
-GRID_PER_STEP = 3
+# Check grid: s = k / CHECK_INTERVALS, k = 0..CHECK_INTERVALS (the PUMA's first nodes).
 CHECK_INTERVALS = 1200
-assert abs(GRID_PER_STEP / CHECK_INTERVALS - FD_STEP) < 1e-15
 # No joint may move more than this between neighbouring grid points (else the
 # fixed-configuration IK went through a singularity between them).
 MAX_STEP = 0.1
-# A line shorter than this (m) turning by less than this (rad) is the start itself: at rest, not
-# the difference stencils' round-off (which would give a T_min of microseconds).
+# A line shorter than this (m) turning by less than this (rad) is the start itself: at rest.
 POINT_TOL = 1e-12
 # Rounding of a time law's sigma beyond [0, 1] that is accepted (and clipped).
 S_TOL = 1e-12
-# Path points per IK batch (each with its 7 stencil poses): bounds the temporaries for any N.
+# Path points per evaluation batch: bounds the temporaries for any N.
 CHUNK = 4096
+# The interpolant between nodes must reach its pose within this (m and rad) at every
+# interval's middle, else a node is added there; nodes are at least 1 / COARSE_STEPS_MAX apart.
+HERMITE_TOL = 1e-11
+COARSE_STEPS_MAX = 4800
+# With an exact IK at the middles (the PUMA's closed form): the pieces' g^(k) h^k there within this
+# of the IK's (rad): ten times the nodes' round-off as the pieces carry it (measured 1e-13).
+PIECE_TOL = 1e-12
+# The PUMA's first nodes are every this many grid points (h = 1/100 of the path): between the
+# pieces' interpolation error (~h^(8-k) in g^(k)) and the nodes' round-off that they amplify
+# (~1e-16 rad / h^k), about the spacing where g, g', g'', g''' are nearest the closed form's
+# (measured on the Section 6 line: 2e-15 rad, 3e-13, 1e-10 and 6e-8 of a peak of 31; at h = 1/8
+# 4e-12, 2e-10, 3e-8 and 6e-6).
+NODE_GRID_STEPS = 12
+
+
+def _hermite_inverse():
+    """The 8x8 map from (p, p', p'', p''') at t = 0 and t = 1 to the coefficients of the
+    degree-7 polynomial in t that has them."""
+    M = np.zeros((8, 8))
+    for j in range(4):
+        for i in range(j, 8):
+            fall = float(np.prod(np.arange(i - j + 1, i + 1)))
+            M[4 + j, i] = fall  # the j-th derivative at t = 1
+        M[j, j] = float(np.prod(np.arange(1, j + 1)))  # at t = 0
+    return np.linalg.inv(M)
+
+
+_HERMITE_INV = _hermite_inverse()
+# _FALLING[j, i] = i! / (i - j)! for i >= j (else 0)
+_FALLING = np.array([[float(np.prod(np.arange(i - j + 1, i + 1))) if i >= j else 0.0 for i in range(8)]
+                     for j in range(4)])
 
 
 def check_start(T_start, T_goal, q_start, table, configuration=None):
@@ -87,7 +124,7 @@ class CartesianPath:
     """``g(s)``: the joint angles along the line and slerp from ``T_start`` to ``T_goal``.
 
     On a robot with numeric IK the instance is a ``continuation.ContinuationPath`` (same
-    protocol, the joint image by continuation from the start with analytic derivatives).
+    protocol, the joint image by continuation from the start).
 
     ``q_start`` (6,) are the start's joint angles: they fix the configuration
     (unless ``configuration`` is given) and the 2 pi branch; ``g`` returns
@@ -95,8 +132,8 @@ class CartesianPath:
     module docstring says.
 
     Attributes: ``configuration``, ``path_length`` (m, of the tool point's
-    segment), ``rotation_angle`` (rad, of the slerp), ``dof``,
-    ``path_interval`` ([0, 1]), ``s_grid`` (the check grid ``(K,)``) and
+    segment), ``rotation_angle`` (rad, of the slerp), ``twist`` (the tool's constant
+    ``X'``), ``dof``, ``path_interval`` ([0, 1]), ``s_grid`` (the check grid ``(K,)``) and
     ``grid`` ``(4, K, dof)``: g, g', g'', g''' on it.
     """
 
@@ -112,6 +149,7 @@ class CartesianPath:
         T0, T1, q_start, conf = check_start(T_start, T_goal, q_start, table, configuration)
         self.table, self.q_start, self.configuration = table, q_start, conf
         self._conf = kin.CONFIGURATIONS.index(conf)
+        self._kin = kin.chain_kinematics(table)
         self._set_line(T0, T1, 6)
         self._solve_grid()
 
@@ -119,8 +157,8 @@ class CartesianPath:
         self.T_start, self.T_goal = T0, T1
         self.p0, self.p1 = T0[:3, 3].copy(), T1[:3, 3].copy()
         self._R0 = Rotation.from_matrix(T0[:3, :3])
-        # Slerp written as R0 exp(s w): identical on [0, 1], and defined slightly
-        # outside it, which the difference stencils at the ends need.
+        # Slerp written as R0 exp(s w) (Rodrigues about the fixed axis w / |w|): its angular
+        # velocity R0 w is constant, so the tool's twist X' is.
         self._w = (self._R0.inv() * Rotation.from_matrix(T1[:3, :3])).as_rotvec()
         self.path_length = float(np.linalg.norm(self.p1 - self.p0))
         self.rotation_angle = float(np.linalg.norm(self._w))
@@ -128,6 +166,7 @@ class CartesianPath:
         k = self._w / self.rotation_angle if self.rotation_angle > 0 else np.zeros(3)
         K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
         self._R0K, self._R0K2 = self._R0m @ K, self._R0m @ K @ K
+        self.twist = np.concatenate([self.p1 - self.p0, self._R0m @ self._w])
         self.dof = dof
         self.is_point = self.path_length < POINT_TOL and self.rotation_angle < POINT_TOL
         self.path_interval = np.array([0.0, 1.0])
@@ -151,44 +190,173 @@ class CartesianPath:
         p = self.p0 + s * (self.p1 - self.p0)
         return f"sigma = {s:.4f} of the line (p = ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}))"
 
-    def _extension_error(self):
-        return kin.IKError(
-            f"the line extended by {3 * FD_STEP:g} of its length beyond its ends (for the derivative "
-            "stencil) leaves the reach: the goal or start is at the reach boundary")
 
     def _solve_grid(self):
-        M, r = CHECK_INTERVALS, GRID_PER_STEP
-        k = np.arange(-3 * r, M + 3 * r + 1)
-        s_ext = k / M
-        i0, i1 = 3 * r, 3 * r + M  # s = 0 and s = 1
-        q_p, reach = kin.ikine_all(self.pose(s_ext), self.table, q_ref=self.q_start, configuration=self._conf)
-        if not reach[i0:i1 + 1].all():
-            j = i0 + int(np.argmin(reach[i0:i1 + 1]))
-            T = self.pose(s_ext[j])
-            raise kin.IKError(f"at {self._where(s_ext[j])}: {kin.reach_message(T, self.table, 'the pose')}")
+        M = CHECK_INTERVALS
+        s = np.arange(M + 1) / M
+        q_p, reach = kin.ikine_all(self.pose(s), self.table, q_ref=self.q_start, configuration=self._conf)
         if not reach.all():
-            raise self._extension_error()
-        # Unwrap continuously from q_start, forwards over [0, 1 + 3h] and backwards over [-3h, 0).
-        q = np.empty_like(q_p)
-        fwd = kin.wrap_angle(np.diff(np.vstack([self.q_start, q_p[i0:]]), axis=0))
-        q[i0:] = self.q_start + np.cumsum(fwd, axis=0)
-        back = kin.wrap_angle(np.diff(q_p[i0::-1], axis=0))
-        q[:i0] = (q[i0] + np.cumsum(back, axis=0))[::-1]
-        inner = q[i0:i1 + 1]
-        s = s_ext[i0:i1 + 1]
-        kin.check_path_joints(inner, self.table, self.configuration, where=lambda j: self._where(s[j]))
-        jump = np.abs(np.diff(inner, axis=0))
+            j = int(np.argmin(reach))
+            raise kin.IKError(f"at {self._where(s[j])}: {kin.reach_message(self.pose(s[j]), self.table, 'the pose')}")
+        # Unwrap continuously from q_start.
+        q = self.q_start + np.cumsum(kin.wrap_angle(np.diff(np.vstack([self.q_start, q_p]), axis=0)), axis=0)
+        self._check_points(s, q)
+        jump = np.abs(np.diff(q, axis=0))
         if jump.max() > MAX_STEP:
             j, n = np.unravel_index(np.argmax(jump), jump.shape)
             raise kin.IKError(f"at {self._where(s[j])}: joint {n + 1} jumps {np.rad2deg(jump[j, n]):.1f} deg "
                               f"between neighbouring path points: configuration {self.configuration} "
                               "passes a singularity")
-        # g(s + m h) - g(s) on the grid from the principal angles (exact differences).
-        d = [_wrap_small(q_p[i0 + m * r:i1 + 1 + m * r] - q_p[i0:i1 + 1]) for m in range(-3, 4)]
+        if self.is_point:
+            self._set_rest()
+        else:  # nodes: every NODE_GRID_STEPS-th grid point (the ends included), refined where needed
+            nodes = slice(None, None, NODE_GRID_STEPS)
+            self._fit(s[nodes], self._derivatives_at(q[nodes], 3), self._ik_at, exact=True)
         self.s_grid = s
-        self.grid = np.stack([inner, *_stencil(d, FD_STEP)])
-        if self.is_point:  # the start is the goal: exactly at rest (not the stencil's round-off)
-            self.grid[1:] = 0.0
+        self.grid = self._hermite(s, 3)
+
+    def _ik_at(self, s, guess):
+        """The closed-form IK at ``s`` on the branch of ``guess`` (new nodes of the refinement)."""
+        q_p, reach = kin.ikine_all(self.pose(s), self.table, q_ref=guess, configuration=self._conf)
+        if not reach.all():
+            j = int(np.argmin(reach))
+            raise kin.IKError(f"at {self._where(s[j])}: {kin.reach_message(self.pose(s[j]), self.table, 'the pose')}")
+        return guess + _wrap_small(q_p - guess)
+
+    def _check_points(self, s, q):
+        """Raise IKError at the first of the path points ``q`` at ``s`` near a singularity or
+        beyond a limit."""
+        kin.check_path_joints(q, self.table, self.configuration, where=lambda j: self._where(s[j]))
+
+    # ------------------------------------------------------------------ the interpolant
+    def _set_rest(self):
+        """The start is the goal: one piece at rest at ``q_start`` (not the nodes' round-off, which
+        the pieces would turn into motion)."""
+        D = np.zeros((4, 2, self.dof))
+        D[0] = self.q_start
+        self._set_pieces(np.array([0.0, 1.0]), D)
+
+    def _fit(self, s_nodes, D, correct, exact=False):
+        """The pieces (``_set_pieces``) through ``D`` = (g, g', g'', g''') at ``s_nodes``; where a
+        piece misses its pose by more than ``HERMITE_TOL`` at its middle a node is added there,
+        ``correct(s, guess)`` placing it on its pose (the other nodes stay as they are, so the
+        goal is the same whatever the refinement). With ``exact`` (an IK cheap enough for every
+        middle: the closed form) the pieces' g, g', g'', g''' at the middles are also held to the
+        IK's and its analytic derivatives, each times h^k (the piece's own variable, in which the
+        nodes' round-off is the same at any h), within ``PIECE_TOL``."""
+        h_min = 1.0 / COARSE_STEPS_MAX
+        while True:
+            self._set_pieces(s_nodes, D)
+            # The interpolant's worst point is mid-interval.
+            mid = 0.5 * (s_nodes[1:] + s_nodes[:-1])
+            h = np.diff(s_nodes)
+            Dm = self._hermite(mid, 3 if exact else 0)
+            qm = Dm[0]
+            err = np.abs(pose_error(self.pose(mid), self._kin.fkine(qm))).max(axis=-1)
+            bad = ~(err <= HERMITE_TOL)
+            if exact:
+                De = self._derivatives_at(correct(mid, qm), 3)
+                local = (np.abs(Dm - De) * h[None, :, None] ** np.arange(4)[:, None, None]).max(axis=(0, 2))
+                bad |= ~(local <= PIECE_TOL)
+            bad = np.flatnonzero(bad)
+            if not bad.size:
+                self._check_points(mid, qm)
+                return
+            if h[bad].min() < 2 * h_min:
+                k = int(bad[np.argmin(h[bad])])
+                raise kin.IKError(f"at {self._where(mid[k])}: the joint image curves too fast to follow "
+                                  f"(interpolation error {err[k]:.2g} at a step of {h[k]:.2g}): near a "
+                                  "singularity")
+            if exact:
+                D_new = De[:, bad]
+            else:
+                D_new = self._derivatives_at(correct(mid[bad], qm[bad]), 3)
+            self._check_points(mid[bad], D_new[0])
+            s_nodes = np.concatenate([s_nodes, mid[bad]])
+            order = np.argsort(s_nodes, kind="stable")
+            s_nodes = s_nodes[order]
+            D = np.concatenate([D, D_new], axis=1)[:, order]
+
+    def _set_pieces(self, s_nodes, D):
+        """Septic Hermite pieces through ``D`` = (g, g', g'', g''') at the nodes: per interval the
+        degree-7 polynomial with those four values at both ends (the derivatives of one
+        polynomial, so g and its derivatives agree to round-off everywhere)."""
+        self._nodes, self._s_nodes = D[0], s_nodes
+        h = np.diff(s_nodes)
+        scale = h[None, :, None] ** np.arange(4)[:, None, None]
+        ends = np.concatenate([D[:, :-1] * scale, D[:, 1:] * scale])  # (8, K, n): left j = 0..3, right
+        # Relative to the left node: the inverse's entries (up to 84) times absolute angles would put
+        # ~1e-13 rad of round-off into the high coefficients, i.e. 1e-13 * 210 / h^3 into g'''.
+        ends[0], ends[4] = 0.0, D[0, 1:] - D[0, :-1]
+        self._coef = np.einsum("ij,jkn->kin", _HERMITE_INV, ends)  # (K, 8, n): powers of the local t
+        self._coef[:, 0] += D[0, :-1]
+        self._h = h
+
+    def _hermite(self, s, order):
+        """``(order + 1, N, n)`` from the pieces at ``s`` (N,) in [0, 1]."""
+        s = np.asarray(s, dtype=float)
+        K = self._h.size
+        k = np.clip(np.searchsorted(self._s_nodes, s, side="right") - 1, 0, K - 1)
+        h = self._h[k]
+        t = (s - self._s_nodes[k]) / h
+        C = self._coef[k]  # (N, 8, n)
+        tp = t[:, None] ** np.arange(8)  # (N, 8)
+        out = np.empty((order + 1,) + s.shape + (self.dof,))
+        for j in range(order + 1):  # d^j/dt^j of sum_i c_i t^i, then / h^j
+            w = tp[:, :8 - j] * _FALLING[j, j:]  # t^(i - j) i! / (i - j)!
+            out[j] = np.einsum("ni,nid->nd", w, C[:, j:]) / (h[:, None] ** j)
+        return out
+
+    def _evaluate(self, s, order):
+        return self._hermite(s, order)
+
+    # ------------------------------------------------------------------ derivatives
+    def _derivatives_at(self, q, order):
+        """``(order + 1, N, n)``: g and its analytic derivatives at the path points ``q`` (N, n).
+
+        A square Jacobian: ``J g' = X'``, ``J g'' = -J' g'``, ``J g''' = -J'' g' - 2 J' g''`` (one
+        LU per point). A redundant arm: ``g' = J^T y`` with ``A y = X'``, ``A = J J^T``, and its
+        derivatives along the path (the least-norm motion's)."""
+        out = np.zeros((order + 1,) + q.shape)
+        out[0] = q
+        if order == 0 or self.is_point:
+            return out
+        kin_ = self._kin
+        frames = kin_.frames(q)
+        J = kin_._jacobian(*frames)
+        X1 = np.broadcast_to(self.twist, q.shape[:-1] + (6,))[..., None]
+        square = J.shape[-1] == J.shape[-2]
+        if square:
+            solve = lambda b: np.linalg.solve(J, b)  # noqa: E731
+            g1 = solve(X1)[..., 0]
+        else:
+            Jt = np.swapaxes(J, -1, -2)
+            A = J @ Jt
+            y = np.linalg.solve(A, X1)
+            g1 = (Jt @ y)[..., 0]
+        out[1] = g1
+        if order == 1:
+            return out
+        J1, _ = kin_.rates(frames, g1)
+        if square:
+            g2 = solve(-(J1 @ g1[..., None]))[..., 0]
+        else:
+            J1t = np.swapaxes(J1, -1, -2)
+            dA = J1 @ Jt + J @ J1t
+            y1 = np.linalg.solve(A, -(dA @ y))
+            g2 = (J1t @ y + Jt @ y1)[..., 0]
+        out[2] = g2
+        if order == 2:
+            return out
+        _, J2 = kin_.rates(frames, g1, g2)
+        if square:
+            out[3] = solve(-(J2 @ g1[..., None]) - 2.0 * (J1 @ g2[..., None]))[..., 0]
+        else:
+            J2t = np.swapaxes(J2, -1, -2)
+            ddA = J2 @ Jt + 2.0 * (J1 @ J1t) + J @ J2t
+            y2 = np.linalg.solve(A, -(ddA @ y) - 2.0 * (dA @ y1))
+            out[3] = (J2t @ y + 2.0 * (J1t @ y1) + Jt @ y2)[..., 0]
+        return out
 
     # ------------------------------------------------------------------ evaluation
     def derivatives(self, s, order=3) -> np.ndarray:
@@ -234,23 +402,6 @@ class CartesianPath:
         u = np.clip((p - a) @ (b - a) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(p))
         return np.linalg.norm(p - (a + u[:, None] * (b - a)), axis=1)
 
-    def _evaluate(self, s, order):
-        # The 2 pi branch: the one nearest the grid's continuous angles (neighbours are < MAX_STEP apart).
-        ref = np.column_stack([np.interp(s, self.s_grid, self.grid[0, :, j]) for j in range(self.dof)])
-        if order == 0:
-            q_p, _ = kin.ikine_all(self.pose(s), self.table, q_ref=ref, configuration=self._conf)
-            return (ref + _wrap_small(q_p - ref))[None]
-        k = np.arange(-3, 4)
-        q_st, reach = kin.ikine_all(self.pose(s[None, :] + FD_STEP * k[:, None]), self.table, q_ref=ref,
-                                    configuration=self._conf)  # (7, N, 6); q_st[3] is at s itself
-        if not reach.all():
-            raise self._extension_error()
-        q = ref + _wrap_small(q_st[3] - ref)
-        d = _wrap_small(q_st - q_st[3])  # g(s + m h) - g(s): exact differences of nearby angles
-        if self.is_point:
-            d[:] = 0.0
-        return np.stack([q, *_stencil(d, FD_STEP)])[:order + 1]
-
 
 _TWO_PI = 2.0 * np.pi
 
@@ -258,13 +409,3 @@ _TWO_PI = 2.0 * np.pi
 def _wrap_small(x):
     # x modulo 2 pi into [-pi, pi], exact for |x| < pi (wrap_angle adds pi first, which rounds a small x).
     return x - _TWO_PI * np.round(x / _TWO_PI)
-
-
-def _stencil(d, h):
-    """g', g'', g''' from ``d[3 + m] = g(s + m h) - g(s)``, m = -3..3: central differences
-    of 6th order for g' and g'' (all seven points), of 4th order for g'''."""
-    m3, m2, m1, _, p1, p2, p3 = d
-    g1 = (p3 - 9 * p2 + 45 * p1 - 45 * m1 + 9 * m2 - m3) / (60 * h)
-    g2 = (2 * p3 - 27 * p2 + 270 * p1 + 270 * m1 - 27 * m2 + 2 * m3) / (180 * h**2)
-    g3 = (-p3 + 8 * p2 - 13 * p1 + 13 * m1 - 8 * m2 + m3) / (8 * h**3)
-    return g1, g2, g3

@@ -248,3 +248,24 @@ def test_section6_poses_reachable_within_limits(table, puma):
     both = feasible["start"] & feasible["goal"]
     print("configurations within limits at both ends:", sorted(both))
     assert both == {"right up flip", "left up noflip", "left up flip"}
+
+
+def test_chain_kinematics_is_the_closed_forms_fk(table):
+    """``chain_kinematics(table)`` (the Cartesian path's analytic derivatives use it) is the DH
+    table's FK, and its Jacobian and rates are those of the URDF chain ``load_robot`` builds
+    from the same table (held to Pinocchio by puma_description's test_chain); a tool offset and
+    joint offsets, which the shipped table has at zero, are in it too."""
+    import dataclasses
+
+    from puma_description.robot import load_robot
+
+    rng = np.random.default_rng(3)
+    q, v, a = rng.uniform(-3, 3, (200, 6)), rng.normal(size=(200, 6)), rng.normal(size=(200, 6))
+    k = kin.chain_kinematics(table)
+    assert kin.chain_kinematics(table) is k  # built once per table
+    np.testing.assert_allclose(k.fkine(q), kin.fkine(q, table), rtol=0, atol=1e-14)
+    for ours, urdf in zip(k.derivatives(q, v, a), load_robot("puma560").kinematics.derivatives(q, v, a)):
+        np.testing.assert_allclose(ours, urdf, rtol=0, atol=1e-13)
+    other = dataclasses.replace(table, tool_xyz=np.array([0.01, -0.02, 0.05]),
+                                offset=np.array([0.1, 0.0, -0.2, 0.0, 0.3, 0.0]))
+    np.testing.assert_allclose(kin.chain_kinematics(other).fkine(q), kin.fkine(q, other), rtol=0, atol=1e-14)

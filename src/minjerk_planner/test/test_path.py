@@ -104,19 +104,18 @@ def _line_ik(pose, sigma, table, conf, q_start, p0, p1):
     return q[CHECK_POINTS:]
 
 
-def legacy_samples(kind, T_start, T_goal, q_start, T, t, table, configuration=None) -> Samples:
+def legacy_samples(kind, T_start, T_goal, q_start, T, t, table, configuration=None, h=FD_STEP) -> Samples:
     _check_kind(kind)
     T0, T1, q_start, conf = check_start(T_start, T_goal, q_start, table, configuration)  # validation is not under test
     sigma, sd, sdd, sddd = legacy_path_parameter(kind, T, t)
     pose, _ = legacy_segment(T0, T1)
     q = _line_ik(pose, sigma, table, conf, q_start, T0[:3, 3], T1[:3, 3])
-    g1, g2, g3 = _ik_derivatives(pose, sigma, q, table, conf)
+    g1, g2, g3 = _ik_derivatives(pose, sigma, q, table, conf, h)
     sd, sdd, sddd = sd[:, None], sdd[:, None], sddd[:, None]
     return Samples(q, g1 * sd, g2 * sd**2 + g1 * sdd, g3 * sd**3 + 3 * g2 * sd * sdd + g1 * sddd)
 
 
-def _ik_derivatives(pose, sigma, q, table, conf):
-    h = FD_STEP
+def _ik_derivatives(pose, sigma, q, table, conf, h=FD_STEP):
     k = np.arange(-3, 4)
     Ts = pose(sigma[None, :] + h * k[:, None])  # (7, m, 4, 4)
     q_all, reach = kin.ikine_all(Ts, table, q_ref=q)
@@ -195,19 +194,38 @@ def roundoff(q, law_values):
     return (e1 * sd, e2 * sd**2 + e1 * sdd, e3 * sd**3 + 3 * e2 * sd * sdd + e1 * sddd)
 
 
-def assert_samples_match(new, old, law_values, rtol=1e-9):
+def legacy_truncation(kind, T0, T1, q0, T, t, table, old):
+    """The legacy's truncation error in (qd, qdd, qddd) at the samples, estimated from its own
+    stencils at FD_STEP and FD_STEP / 2 (Richardson): a stencil of order p errs by ~C h^p, so
+    S(h) - exact ~ (S(h) - S(h/2)) 2^p / (2^p - 1), with p = 6, 6, 4 for g', g'', g''' (qddd mixes
+    them through the chain rule: the lowest order's factor for all of it), times TRUNC_SAFETY for
+    the terms the leading-order model leaves out and the half step's round-off."""
+    half = legacy_samples(kind, T0, T1, q0, T, t, table, h=FD_STEP / 2)
+    return tuple(TRUNC_SAFETY * f * np.abs(a - b) for f, a, b in zip((64 / 63, 64 / 63, 16 / 15), old[1:], half[1:]))
+
+
+TRUNC_SAFETY = 2.0
+
+
+def assert_samples_match(new, old, law_values, rtol=1e-9, truncation=(0.0, 0.0, 0.0)):
+    """q to ``rtol``; the derivatives to ``rtol`` plus the legacy's round-off and its stencils'
+    ``truncation`` error. Why the latter: since the path's derivatives are analytic (the Jacobian
+    and its rates, no stencil) the path is exact where the legacy's difference stencils are not:
+    they err by up to 2e-3 relative in g''' on the hardest-curving of the random lines (measured:
+    the Richardson-corrected stencil agrees with the analytic value 200 times closer there).
+    ``test_analytic_derivatives_against_pinocchio`` checks the path's own derivatives."""
     np.testing.assert_allclose(new.q, old.q, rtol=0, atol=rtol * max(1.0, np.abs(old.q).max()))
-    for x, y, r in zip(new[1:], old[1:], roundoff(old.q, law_values)):
+    for x, y, r, c in zip(new[1:], old[1:], roundoff(old.q, law_values), truncation):
         scale = max(1.0, np.abs(y).max())
-        assert np.all(np.abs(x - y) <= rtol * scale + r), (np.abs(x - y) - r).max() / scale
+        assert np.all(np.abs(x - y) <= rtol * scale + r + c), (np.abs(x - y) - r - c).max() / scale
 
 
-def legacy_peaks(kind, T0, T1, q0, table, coarse=401, rounds=2, points=101):
+def legacy_peaks(kind, T0, T1, q0, table, coarse=401, rounds=2, points=101, h=FD_STEP):
     """Today's T_min without its sampling error: the legacy trajectory at T = 1 maximised per joint
     by zooming in on its coarse maximum (``rounds`` local grids of ``points`` points)."""
     t = np.linspace(0.0, 1.0, coarse)[1:-1]
     orders = (1, 2) if kind == CARTESIAN_TRIANGULAR else (1,)
-    s = legacy_samples(kind, T0, T1, q0, 1.0, t, table)
+    s = legacy_samples(kind, T0, T1, q0, 1.0, t, table, h=h)
     best = {}
     for o in orders:
         f = np.abs(s[o])
@@ -219,7 +237,7 @@ def legacy_peaks(kind, T0, T1, q0, table, coarse=401, rounds=2, points=101):
         u = np.linspace(-1.0, 1.0, points)
         tt = np.clip(centre[:, None] + width[:, None] * u, 1e-12, 1 - 1e-12)
         flat = np.unique(tt)
-        sm = legacy_samples(kind, T0, T1, q0, 1.0, flat, table)
+        sm = legacy_samples(kind, T0, T1, q0, 1.0, flat, table, h=h)
         for i, o in enumerate(orders):
             tc, val, w = best[o]
             for j in range(6):
@@ -238,16 +256,20 @@ def check_against_legacy(kind, T0, T1, q0, table, t, full_t_min=False):
     path = CartesianPath(T0, T1, q0, table)
     traj = cart.cartesian_trajectory(kind, path, t[-1])
     new = traj.at_time(t)
-    assert_samples_match(new, old, cart.path_parameter(kind, t[-1], t))
+    assert_samples_match(new, old, cart.path_parameter(kind, t[-1], t),
+                         truncation=legacy_truncation(kind, T0, T1, q0, t[-1], t, table, old))
     tmin, per_joint = cart.t_min_of_path(kind, path, table)
     # The peaks at T = 1 (T_min's only inputs) against the legacy trajectory's maxima, to 1e-9 plus
-    # the legacy's round-off at the peak (sigma' <= 2, sigma'' <= 8), which its maximisation picks up.
+    # the legacy's round-off at the peak (sigma' <= 2, sigma'' <= 8), which its maximisation picks up,
+    # plus its stencils' truncation error (as legacy_truncation: the maxima at FD_STEP / 2).
     oracle = legacy_peaks(kind, T0, T1, q0, table)
+    half = legacy_peaks(kind, T0, T1, q0, table, h=FD_STEP / 2)
     ours = cart.unit_peaks(kind, path)
     r = roundoff(old.q, [np.zeros(1), np.array([2.0]), np.array([8.0]), np.zeros(1)])
     for o, got in ((1, ours.velocity), (2, ours.acceleration)):
         if o in oracle:
-            assert np.all(np.abs(got - oracle[o]) <= 1e-9 * oracle[o] + r[o - 1][0]), (got / oracle[o] - 1)
+            c = TRUNC_SAFETY * 64 / 63 * np.abs(oracle[o] - half[o])
+            assert np.all(np.abs(got - oracle[o]) <= 1e-9 * oracle[o] + r[o - 1][0] + c), (got / oracle[o] - 1)
     expect = ours.velocity / table.v_max
     if kind == CARTESIAN_TRIANGULAR:  # (3.15)'s two terms and the jerk term of the table's j_max
         expect = np.maximum(expect, np.sqrt(ours.acceleration / table.a_max))
@@ -294,3 +316,82 @@ def test_random_lines_match_legacy(table):
             break
     print(f"{accepted} lines compared, {refused} refused by both")
     assert accepted == 100
+
+
+def _pinocchio_residuals(path, s, robot):
+    """The path's g, g', g'', g''' at ``s`` against Pinocchio's kinematics of the PUMA's URDF (an
+    implementation independent of puma_description.chain): differentiating J(g) g' = X' (the
+    line's constant twist) along s gives J g'' + J' g' = 0 and J g''' + 2 J' g'' + J'' g' = 0,
+    with J' = Pinocchio's Jacobian time variation at velocity g' and J'' its central difference
+    along the Taylor curve g + e g' + e^2/2 g'' (step 1e-4, so J'' to ~1e-8 relative). Returns
+    the pose error of g and the three residuals, each (N, 6) and scaled by the largest term."""
+    import pinocchio as pin
+
+    model = robot.pin_model()
+    data = model.createData()
+    fid = model.getFrameId(robot.tip_link)
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+    def jacobians(q, v):
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        J = pin.getFrameJacobian(model, data, fid, lwa)
+        return J, pin.getFrameJacobianTimeVariation(model, data, fid, lwa), data.oMf[fid].homogeneous.copy()
+
+    D = path.derivatives(s)
+    X1 = path.twist
+    res = [[], [], []]
+    eps = 1e-4
+    for q, g1, g2, g3 in zip(*D):
+        J, J1, _ = jacobians(q, g1)
+        Jp = jacobians(q + eps * g1 + eps**2 / 2 * g2, g1 + eps * g2)[1]
+        Jm = jacobians(q - eps * g1 + eps**2 / 2 * g2, g1 - eps * g2)[1]
+        J2 = (Jp - Jm) / (2 * eps)
+        terms = ([J @ g1, -X1], [J @ g2, J1 @ g1], [J @ g3, 2 * J1 @ g2, J2 @ g1])
+        for k, tk in enumerate(terms):
+            res[k].append(np.abs(sum(tk)) / max(1.0, max(np.abs(x).max() for x in tk)))
+    T_pin = np.array([jacobians(q, np.zeros(6))[2] for q in D[0]])
+    e_pose = np.abs(T_pin - path.pose(s)).max(axis=(1, 2))
+    return e_pose, [np.array(r) for r in res]
+
+
+def test_analytic_derivatives_against_pinocchio(table, section6):
+    """Why the derivative numbers of this file changed (issue 16): the path's g', g'', g''' are
+    the Jacobian's (no difference stencil). They are checked here against Pinocchio, not against
+    the stencils: on the Section 6 line and 40 random lines (the hardest-curving included) the
+    pieces' positions are on the line within HERMITE_TOL and their derivatives, between the nodes
+    too, solve the differentiated line equations to 1e-11, 5e-9 and 1e-6 of their largest term
+    (measured: 7e-13, 5e-10, 1e-7; g''' has J'' as a difference of Pinocchio's J', and the pieces'
+    interpolation error between nodes grows with the order). And they are the derivatives of
+    the positions the path returns: the Richardson-extrapolated central difference of g agrees
+    with g' to 1e-9."""
+    from puma_description.robot import load_robot
+    from minjerk_planner.path import HERMITE_TOL
+
+    robot = load_robot("puma560")
+    assert np.array_equal(robot.base_to_first, np.eye(4))  # Pinocchio's world is base_link
+    s = np.linspace(0.0, 1.0, 97)
+    lines = [section6] + [line for line, _ in zip(
+        (x for x in random_lines(table, 0, seed=7) if _accepted(*x, table)), range(40))]
+    worst = np.zeros(4)
+    for T0, T1, q0 in lines:
+        path = CartesianPath(T0, T1, q0, table)
+        e_pose, (r1, r2, r3) = _pinocchio_residuals(path, s, robot)
+        worst = np.maximum(worst, [e_pose.max(), r1.max(), r2.max(), r3.max()])
+        h = 1e-3
+        si = s[2:-2]
+        c = lambda h: (path(si + h) - path(si - h)) / (2 * h)  # noqa: E731
+        fd = (4 * c(h / 2) - c(h)) / 3
+        g1 = path(si, 1)
+        assert np.abs(fd - g1).max() <= 1e-9 * max(1.0, np.abs(g1).max())
+    print(f"pose error {worst[0]:.2g}, residuals g' {worst[1]:.2g}, g'' {worst[2]:.2g}, g''' {worst[3]:.2g}")
+    assert worst[0] <= 2 * HERMITE_TOL
+    assert worst[1] <= 1e-11 and worst[2] <= 5e-9 and worst[3] <= 1e-6
+
+
+def _accepted(T0, T1, q0, table):
+    try:
+        CartesianPath(T0, T1, q0, table)
+        return True
+    except ValueError:
+        return False

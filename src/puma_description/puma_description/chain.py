@@ -58,6 +58,27 @@ class ChainKinematics:
         self._K2 = self._K @ self._K
         self._pin = None
 
+    @classmethod
+    def from_dh(cls, a, d, alpha, offset, tool_xyz=(0.0, 0.0, 0.0)):
+        """The chain of a standard-DH table, ``A_i = Rz(q_i + offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``
+        then the tool translation ``tool_xyz`` in the last frame: the closed form's own FK, so its
+        Jacobian and rates are the derivatives of the positions that closed form inverts. Every
+        joint turns about its frame's z, placed by the previous link's fixed part. No URDF behind
+        it, so no Pinocchio: :meth:`fk_jacobian_one` is the URDF robot's."""
+        from types import SimpleNamespace
+
+        def link(off, d_, a_, al):
+            co, so, ca, sa = math.cos(off), math.sin(off), math.cos(al), math.sin(al)
+            return np.array([[co, -so * ca, so * sa, a_ * co], [so, co * ca, -co * sa, a_ * so],
+                             [0.0, sa, ca, d_], [0.0, 0.0, 0.0, 1.0]])
+
+        links = [link(*x) for x in zip(*(np.asarray(v, dtype=float) for v in (offset, d, a, alpha)))]
+        tool = np.eye(4)
+        tool[:3, 3] = np.asarray(tool_xyz, dtype=float)
+        z = np.array([0.0, 0.0, 1.0])
+        joints = tuple(SimpleNamespace(origin=o, axis=z) for o in [np.eye(4)] + links[:-1])
+        return cls(SimpleNamespace(n=len(links), chain=joints, tip_offset=links[-1] @ tool))
+
     # ------------------------------------------------------------------ positions
     def frames(self, q):
         """``(T_tip (..., 4, 4), z (..., n, 3) joint axes, p (..., n, 3) joint points)`` in base_link."""
