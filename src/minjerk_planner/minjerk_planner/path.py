@@ -70,6 +70,7 @@ PIECE_TOL = 1e-12
 # (measured on the Section 6 line: 2e-15 rad, 3e-13, 1e-10 and 6e-8 of a peak of 31; at h = 1/8
 # 4e-12, 2e-10, 3e-8 and 6e-6).
 NODE_GRID_STEPS = 12
+assert CHECK_INTERVALS % NODE_GRID_STEPS == 0 and NODE_GRID_STEPS % 2 == 0
 
 
 def _hermite_inverse():
@@ -209,9 +210,10 @@ class CartesianPath:
                               "passes a singularity")
         if self.is_point:
             self._set_rest()
-        else:  # nodes: every NODE_GRID_STEPS-th grid point (the ends included), refined where needed
-            nodes = slice(None, None, NODE_GRID_STEPS)
-            self._fit(s[nodes], self._derivatives_at(q[nodes], 3), self._ik_at, exact=True)
+        else:  # nodes: every NODE_GRID_STEPS-th grid point (the ends included), refined where needed;
+            # their middles are grid points too, so the first check needs no further IK
+            D = self._derivatives_at(q[::NODE_GRID_STEPS // 2], 3)
+            self._fit(s[::NODE_GRID_STEPS], D[:, ::2], self._ik_at, exact=True, first_middles=D[:, 1::2])
         self.s_grid = s
         self.grid = self._hermite(s, 3)
 
@@ -236,14 +238,15 @@ class CartesianPath:
         D[0] = self.q_start
         self._set_pieces(np.array([0.0, 1.0]), D)
 
-    def _fit(self, s_nodes, D, correct, exact=False):
+    def _fit(self, s_nodes, D, correct, exact=False, first_middles=None):
         """The pieces (``_set_pieces``) through ``D`` = (g, g', g'', g''') at ``s_nodes``; where a
         piece misses its pose by more than ``HERMITE_TOL`` at its middle a node is added there,
         ``correct(s, guess)`` placing it on its pose (the other nodes stay as they are, so the
         goal is the same whatever the refinement). With ``exact`` (an IK cheap enough for every
         middle: the closed form) the pieces' g, g', g'', g''' at the middles are also held to the
         IK's and its analytic derivatives, each times h^k (the piece's own variable, in which the
-        nodes' round-off is the same at any h), within ``PIECE_TOL``."""
+        nodes' round-off is the same at any h), within ``PIECE_TOL``; ``first_middles``: the IK's
+        (g, g', g'', g''') at the first round's middles, if known."""
         h_min = 1.0 / COARSE_STEPS_MAX
         while True:
             self._set_pieces(s_nodes, D)
@@ -255,7 +258,8 @@ class CartesianPath:
             err = np.abs(pose_error(self.pose(mid), self._kin.fkine(qm))).max(axis=-1)
             bad = ~(err <= HERMITE_TOL)
             if exact:
-                De = self._derivatives_at(correct(mid, qm), 3)
+                De = self._derivatives_at(correct(mid, qm), 3) if first_middles is None else first_middles
+                first_middles = None
                 local = (np.abs(Dm - De) * h[None, :, None] ** np.arange(4)[:, None, None]).max(axis=(0, 2))
                 bad |= ~(local <= PIECE_TOL)
             bad = np.flatnonzero(bad)
