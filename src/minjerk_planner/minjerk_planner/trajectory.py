@@ -396,7 +396,7 @@ def _refine_peaks(t, f, d_right, d_left, evaluate, order, joint):
     k = np.argmax(np.abs(f), axis=0)
     sign = np.where(f[k, cols] >= 0, 1.0, -1.0)
     tk = t[k]
-    # The grid's values there (its stencils are grid points: equal to an exact evaluation to round-off).
+    # The grid's values there (the path's pieces at the grid points: an exact evaluation).
     fk, dk = sign * f[k, cols], sign * d_right[k, cols]
     best = np.abs(fk)
     # A bracket on the side where |f| still rises (none at a maximum on a kink or an end).
@@ -426,9 +426,10 @@ def _refine_peaks(t, f, d_right, d_left, evaluate, order, joint):
         a, fa, da = np.where(go_right, tc, a), np.where(go_right, fc, fa), np.where(go_right, dc, da)
         b, fb, db = np.where(go_left, tc, b), np.where(go_left, fc, fb), np.where(go_left, dc, db)
         active = inner
-    # The difference-stencil derivative is consistent with f only to its truncation error, which
-    # on a strongly curved path moves the Hermite maximum a little: finish with one parabolic
-    # (Newton) step on exact values of f alone, at t_best +- w.
+    # A derivative consistent with f only to a truncation error (the difference stencils the
+    # PUMA's path had before its analytic derivatives) moves the Hermite maximum a little on a
+    # strongly curved path: finish with one parabolic (Newton) step on values of f alone, at
+    # t_best +- w (where d is exact, as now, it only confirms the maximum).
     w = 1e-2 * width
     tl, tr = np.clip(t_best - w, t[0], t[-1]), np.clip(t_best + w, t[0], t[-1])
     flr, _ = values(np.concatenate([tl, tr]))
