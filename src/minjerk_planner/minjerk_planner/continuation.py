@@ -19,12 +19,12 @@ stencil, so g, g', g'', g''' agree to round-off.
 Construction integrates the equation with error control (DOP853; each node corrected), then
 represents the path between the nodes by the septic Hermite pieces of ``path.CartesianPath``
 through (g, g', g'', g''') at them; where a piece leaves the line by more than
-``path.HERMITE_TOL`` at its middle, a node is added there. The check grid (``path.CHECK_INTERVALS`` + 1 points) and every evaluation read the
-pieces (no IK after construction). It refuses the
-path (IKError, with the path parameter, the joint and the value) where a point leaves the
-joint limits, where the Jacobian's smallest singular value drops below ``SINGULAR_TOL`` (a
-singularity), where a correction does not converge (out of reach) or where a joint jumps
-between neighbouring grid points.
+``path.HERMITE_TOL`` at its middle, a node is added there. The check grid
+(``path.CHECK_INTERVALS`` + 1 points) and every evaluation read the pieces (no IK after
+construction). It refuses the path (IKError, with the path parameter, the joint and the value)
+where a point leaves the joint limits, where the Jacobian's smallest singular value drops below
+``SINGULAR_TOL`` (a singularity), where a correction does not converge (out of reach) or where a
+joint jumps between neighbouring grid points.
 """
 from __future__ import annotations
 
