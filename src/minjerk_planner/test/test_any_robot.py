@@ -177,7 +177,7 @@ def test_a_line_into_the_joint_limits_is_refused_with_where_and_which_joint():
 def test_numeric_ik_refuses_a_puma_configuration_with_the_reason():
     r = load_robot("ur5")
     q0, pose, _ = demo(r)
-    with pytest.raises(PlanningError, match="numeric IK.*empty or 'nearest'"):
+    with pytest.raises(PlanningError, match="numeric IK.*the known ones are '' and 'nearest'"):
         plan(MotionRequest(q0, "min_energy", 0.01, goal_pose=pose, configuration="right up flip"), r)
     p = plan(MotionRequest(q0, "min_energy", 0.01, goal_pose=pose, configuration="nearest"), r)
     assert p.configuration == ""
