@@ -10,7 +10,9 @@ and the first problem found. What is checked, in order:
    times from >= 0, finite values; velocities and accelerations are each given at every
    point or at none: none are fitted (:mod:`.fitting`: the minimum-jerk spline through
    the positions, or through positions and velocities, from the arm's desired state at
-   the goal's start to rest), accelerations without velocities are refused;
+   the goal's start to rest), accelerations without velocities are refused; a first
+   point later than 0 s is reached from the arm's desired state at the goal's start (a
+   knot at t = 0 with its q, q', q'', as JTC starts from its state before the trajectory);
 3. limits on the interpolated curve the controller will follow (its own quintic
    Hermite), not only at the knots: every segment is resampled at spacing
    <= :data:`CHECK_STEP` and at least :data:`MIN_SUBSAMPLES` points inside; joint
@@ -70,12 +72,14 @@ ABORTED_LOST_ARM = -15
 
 
 class GoalRefused(ValueError):
-    """A goal the controller does not run: ``code`` (result code) and the reason."""
+    """A goal the controller does not run: ``code`` (result code) and the reason; ``t``: the
+    trajectory time of a limit violation (None for other refusals)."""
 
-    def __init__(self, code: int, reason: str):
+    def __init__(self, code: int, reason: str, t: float | None = None):
         super().__init__(reason)
         self.code = int(code)
         self.reason = reason
+        self.t = t
 
 
 class Limits(NamedTuple):
@@ -197,7 +201,7 @@ def check_samples(times, derivatives, limits: Limits, joint_names, t_offset=0.0,
         bound = hi if v > hi else lo
         raise GoalRefused(INVALID_GOAL, f"{what} of {joint_names[j]} is {_fmt(v)} {unit} at t = "
                                         f"{_fmt(times[i] + t_offset)} s, beyond its limit {_fmt(bound)} {unit} "
-                                        f"(the arm's range is [{_fmt(lo)}, {_fmt(hi)}])")
+                                        f"(the arm's range is [{_fmt(lo)}, {_fmt(hi)}])", t=float(times[i] + t_offset))
 
 
 def resample_times(times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -223,15 +227,23 @@ def _check_torque(t, state, dynamics, tau_limit, joint_names) -> None:
         i = int(np.argmax(over.any(axis=1)))
         j = int(np.argmax(over[i]))
         raise GoalRefused(INVALID_GOAL, f"torque of {joint_names[j]} is {_fmt(tau_ff[i, j])} N m at t = {_fmt(t[i])} s "
-                                        f"(the controller's model), beyond its limit {_fmt(tau_limit[j])} N m")
+                                        f"(the controller's model), beyond its limit {_fmt(tau_limit[j])} N m",
+                          t=float(t[i]))
+
+
+def _from_start(times, p, v, a, start):
+    """The goal's points after a knot at t = 0 with the desired state ``start`` (q, q', q''):
+    what a trajectory whose first point is later than 0 s starts from (as JTC interpolates
+    from its state before the trajectory). Velocities and accelerations the points do not
+    carry stay missing (fitted next, from this knot)."""
+    def row(x, arr):
+        return None if arr is None else np.vstack([np.asarray(x, dtype=float).reshape(1, -1), arr])
+
+    return np.r_[0.0, times], row(start.q, p), row(start.qd, v), row(start.qdd, a)
 
 
 def _fit(times, p, v, start):
     """Fill in what the points do not carry (:mod:`.fitting`); returns v, a and what was fitted."""
-    moving = start is not None and (np.any(np.asarray(start.qd) != 0) or np.any(np.asarray(start.qdd) != 0))
-    if moving and times[0] > 0.0:
-        raise GoalRefused(INVALID_GOAL, f"the first point is at time_from_start {times[0]} s while the arm moves; "
-                                        "a trajectory to be fitted from a moving state must start at 0 s")
     try:
         if v is None:
             v, a = fit_positions(times, p, start)
@@ -248,25 +260,40 @@ def check_trajectory(names, joint_names, times, pos, vel=None, acc=None, limits:
 
     ``dynamics(q, qd, qdd)`` with arrays (m, n) returns the feedforward torques (m, n);
     ``slack``: the fraction by which v/a/j (and torque) may pass their limits; ``start``
-    (``qd``, ``qdd`` in ``joint_names`` order; None = rest): the arm's desired state at
-    the goal's start, where a fit begins. A fitted trajectory has ``fitted`` set
-    ("positions" or "velocities") and ``fit_start`` = ``start``."""
+    (``q``, ``qd``, ``qdd`` in ``joint_names`` order; None = rest, position unknown): the
+    arm's desired state at the goal's start. A first point later than 0 s is reached from
+    ``start`` (a knot at t = 0 with that state: ``from_start`` set), and a fit begins there.
+    A fitted trajectory has ``fitted`` set ("positions" or "velocities"); ``fit_start`` is
+    ``start`` when anything was made from it."""
     joint_names = [str(x) for x in joint_names]
     times, (p, v, a) = _arrays(names, joint_names, times, pos, vel, acc)
+    first = float(times[0])
+    from_start = start is not None and first > 0.0
+    if from_start:
+        times, p, v, a = _from_start(times, p, v, a, start)
     fitted = ""
     if a is None:
         v, a, fitted = _fit(times, p, v, start)
     traj = Trajectory(times, p, v, a, joint_names)
-    traj.fitted, traj.fit_start = fitted, (start if fitted else None)
+    traj.fitted, traj.from_start = fitted, from_start
+    traj.fit_start = start if (fitted or from_start) else None
     if limits is None:
         return traj
     try:
         _check_limits(traj, times, p, v, a, limits, dynamics, slack, joint_names)
     except GoalRefused as e:
+        where = ""
+        if from_start and e.t is not None and e.t < first:
+            where = (f", on the way from the arm's desired state at the goal's start to the first point "
+                     f"(time_from_start {_fmt(first)} s)")
         if fitted and not e.reason.startswith("position"):
             what = "positions" if fitted == "positions" else "positions and velocities"
-            raise GoalRefused(e.code, f"{e.reason}, on the minimum-jerk spline fitted through the points' "
-                                      f"{what} at their times: give the points more time") from None
+            raise GoalRefused(e.code, f"{e.reason}{where}, on the minimum-jerk spline fitted through the "
+                                      + ("arm's desired state at the start and the " if from_start else "")
+                                      + f"points' {what} at their times: give the points more time",
+                              e.t) from None
+        if where:
+            raise GoalRefused(e.code, f"{e.reason}{where}: give the first point more time", e.t) from None
         raise
     return traj
 

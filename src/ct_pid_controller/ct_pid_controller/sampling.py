@@ -73,7 +73,8 @@ class Trajectory:
             raise ValueError("trajectory times must be strictly increasing")
         self.joint_names = tuple(joint_names)
         self.fitted = ""  # what feasibility.check_trajectory fitted ("positions", "velocities")
-        self.fit_start = None  # the desired state at the start that a fit began from
+        self.from_start = False  # the first knot is the arm's desired state at the start, not a goal's point
+        self.fit_start = None  # the desired state at the start that a fit or the first knot came from
         self.n = self.positions.shape[1]
         self._times_list = self.times.tolist()  # the arrays are not changed after construction
         self._duration = self._times_list[-1]

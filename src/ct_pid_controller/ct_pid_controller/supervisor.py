@@ -347,17 +347,25 @@ class Supervisor:
         if np.any(dev > self.config.start_tolerance):
             j = int(np.argmax(dev))
             name = goal.trajectory.joint_names[j] if goal.trajectory.joint_names else f"joint {j}"
+            if goal.trajectory.from_start:  # its first knot is the desired state when it was checked
+                return self._refuse(goal, codes.INVALID_GOAL,
+                                    f"the arm's desired position at the goal's start moved by {dev[j]:.6g} rad at "
+                                    f"{name} while the goal was checked (from {first[j]:.6g} to {ref[j]:.6g} rad; "
+                                    f"start_tolerance is {self.config.start_tolerance:g} rad): send it again, or "
+                                    "stamp it ahead of the arm (~/desired_state) to join a moving arm exactly")
             return self._refuse(goal, codes.INVALID_GOAL,
                                 f"the trajectory starts {dev[j]:.6g} rad away from the arm's desired position at "
                                 f"{name} (start {first[j]:.6g}, arm {ref[j]:.6g} rad); start_tolerance is "
                                 f"{self.config.start_tolerance:g} rad")
         fs = goal.trajectory.fit_start
-        if goal.trajectory.fitted and goal.start_ns:
-            # the fit began from the desired state at the stamp as it was then: it must still be
+        if (goal.trajectory.fitted or goal.trajectory.from_start) and goal.start_ns:
+            # the fit (or the first knot) began from the desired state at the stamp as it was then: it must still be
             v0, a0 = ((np.zeros(self.n), np.zeros(self.n)) if fs is None else
                       (np.asarray(fs.qd, float), np.asarray(fs.qdd, float)))
-            for what, have, want, unit in (("velocity", v0, ref_full.qd, "rad/s"),
-                                           ("acceleration", a0, ref_full.qdd, "rad/s^2")):
+            rows = (("velocity", v0, ref_full.qd, "rad/s"), ("acceleration", a0, ref_full.qdd, "rad/s^2"))
+            if goal.trajectory.from_start:
+                rows = (("position", np.asarray(fs.q, float), ref_full.q, "rad"),) + rows
+            for what, have, want, unit in rows:
                 gap = np.abs(have - want)
                 if np.any(gap > 1e-9 * (1.0 + np.abs(want))):
                     j = int(np.argmax(gap))
@@ -379,7 +387,9 @@ class Supervisor:
         self.waiting = ahead + [goal]
         self.counts["accepted"] += 1
         self.log("info", f"goal {goal.goal_id or '(topic)'} accepted: {goal.kind or 'unnamed'}, "
-                         f"{len(goal.trajectory.times)} points, {goal.trajectory.duration:.4f} s"
+                         f"{len(goal.trajectory.times) - goal.trajectory.from_start} points"
+                         + (" from the desired state at its start" if goal.trajectory.from_start else "")
+                         + f", {goal.trajectory.duration:.4f} s"
                          + (f", {'accelerations' if goal.trajectory.fitted == 'velocities' else 'velocities and accelerations'}"
                             " fitted" if goal.trajectory.fitted else "")
                          + (f", starts at {goal.start_ns / NS:.6f} s" if goal.start_ns else ""))

@@ -150,12 +150,13 @@ def test_malformed_partial_points_are_refused(vel, acc, words):
     assert e.code == codes.INVALID_GOAL and words in e.reason, e.reason
 
 
-def test_a_fit_from_a_moving_state_must_start_at_zero():
+def test_a_later_first_point_is_fitted_from_the_moving_state_at_zero():
     t, P = path(K=4)
-    start = DesiredState(P[0], np.full(6, 0.1), np.zeros(6))
-    e = pytest.raises(GoalRefused, check_trajectory, NAMES, NAMES, t + 0.5, P, None, None, LIM, start=start).value
-    assert "must start at 0 s" in e.reason
-    tr = check_trajectory(NAMES, NAMES, t + 0.5, P, None, None, LIM)  # from rest a later first point is fine
+    start = DesiredState(P[0] - 0.01, np.full(6, 0.1), np.zeros(6))
+    tr = check_trajectory(NAMES, NAMES, t + 0.5, P, None, None, LIM, start=start)  # test_single_point.py: more
+    assert tr.from_start and tr.start_time == 0.0 and len(tr.times) == 5
+    np.testing.assert_array_equal(tr.velocities[0], start.qd)
+    tr = check_trajectory(NAMES, NAMES, t + 0.5, P, None, None, LIM)  # no known start: as given
     assert isinstance(tr, Trajectory) and tr.start_time == 0.5
 
 
