@@ -12,6 +12,8 @@ case ":${AMENT_PREFIX_PATH:-}:" in
   *":$VIRTUAL_ENV:"*) ;;
   *) export AMENT_PREFIX_PATH="$VIRTUAL_ENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}" ;;
 esac
+# Interface packages built here only where the environment has none (control_msgs).
+bash "$_mj_root/scripts/skip_installed.sh" "$_mj_root"
 if [ -f "$_mj_root/install/setup.bash" ]; then
   # shellcheck disable=SC1091
   source "$_mj_root/install/setup.bash"

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
   <test_depend>rclpy</test_depend>
   <test_depend>minjerk_interfaces</test_depend>
+  <test_depend>control_msgs</test_depend>
   <test_depend>minjerk_planner</test_depend>
   <test_depend>puma_sim</test_depend>
   <test_depend>ct_pid_controller</test_depend>

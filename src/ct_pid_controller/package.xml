@@ -12,6 +12,7 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>minjerk_interfaces</exec_depend>
+  <exec_depend>control_msgs</exec_depend>
   <exec_depend>puma_description</exec_depend>
   <exec_depend>minjerk_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
