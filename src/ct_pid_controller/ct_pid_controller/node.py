@@ -15,6 +15,8 @@ command and report), its model, limits and friction come from there.
   once (trajectory_time <= 0 while it waits for its start stamp), then feedback at
   ``feedback_rate`` Hz of sim time while it runs; cancel stops the arm smoothly; the
   result carries the motion's summary.
+* ``/ct_pid_controller/follow_joint_trajectory`` (control_msgs/action/FollowJointTrajectory):
+  the same goals for joint_trajectory_controller clients, their edges mapped by :mod:`.jtc`.
 * ``/ct_pid_controller/joint_trajectory`` (trajectory_msgs/JointTrajectory): the same
   goals fire-and-forget (kind ""), outcome on the summary topic only.
 * ``header.stamp`` of a trajectory is its start in sim time: zero = the first tick after it
@@ -69,6 +71,7 @@ from minjerk_interfaces.srv import DesiredState
 from puma_description.robot import DEFAULT_ROBOT, RobotFileError, load_robot
 
 from . import feasibility as codes
+from . import jtc
 from .feasibility import GoalRefused, Limits, check_trajectory, model_dynamics
 from .law import Controller, Friction, make_gains
 from .model import build_model
@@ -224,6 +227,12 @@ class CtPidControllerNode(Node):
                                    cancel_callback=self._on_cancel,
                                    # a client that falls behind a fast lockstep sim still gets every one
                                    feedback_pub_qos_profile=QoSProfile(depth=100))
+        # the same goals for joint_trajectory_controller clients (jtc.py maps the edges)
+        self._jtc_goals: set[str] = set()
+        self.jtc_action = ActionServer(self, jtc.ACTION, N.FOLLOW_JOINT_TRAJECTORY, execute_callback=self._execute_jtc,
+                                       goal_callback=lambda _goal: GoalResponse.ACCEPT,
+                                       cancel_callback=self._on_cancel,
+                                       feedback_pub_qos_profile=QoSProfile(depth=100))
         self.create_service(DesiredState, N.DESIRED_STATE, self.on_desired_state)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.01, self.on_watchdog, clock=steady)
@@ -355,6 +364,26 @@ class CtPidControllerNode(Node):
             gh.abort()
         return result
 
+    async def _execute_jtc(self, gh):
+        gid = bytes(gh.goal_id.uuid).hex()
+        fut = Future()
+        self._goals[gid] = [gh, fut, False]
+        self._jtc_goals.add(gid)
+        g = gh.request
+        refused = jtc.refusal(g)
+        if refused is not None:
+            self._handle(self.supervisor.refuse(gid, "", refused.code, refused.reason))
+        else:
+            self._submit(gid, g.trajectory, "",
+                         [(t.name, t.position, t.velocity) for t in g.path_tolerance],
+                         [(t.name, t.position, t.velocity) for t in g.goal_tolerance],
+                         to_seconds(g.goal_time_tolerance))
+        try:
+            result = await fut
+        finally:
+            self._jtc_goals.discard(gid)
+        return jtc.finish(gh, result.error_code, result.error_string, result.summary.samples > 0)
+
     def _on_cancel(self, gh):
         gid = bytes(gh.goal_id.uuid).hex()
         entry = self._goals.get(gid)
@@ -369,7 +398,10 @@ class CtPidControllerNode(Node):
             entry = self._goals.get(ev.goal_id)
             if isinstance(ev, Feedback):
                 if entry is not None and entry[0] is not None:
-                    entry[0].publish_feedback(self._feedback(ev))
+                    fb = self._feedback(ev)
+                    if ev.goal_id in self._jtc_goals:
+                        fb = jtc.feedback(fb.header, fb.joint_names, fb.desired, fb.actual, fb.error)
+                    entry[0].publish_feedback(fb)
                 continue
             self._finished(ev, entry)
 

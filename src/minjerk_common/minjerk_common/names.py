@@ -24,6 +24,8 @@ SIM_COMMANDER = f"/{SIM_NODE}/commander"
 SIM_RELEASE = f"/{SIM_NODE}/release"
 
 EXECUTE_TRAJECTORY = f"/{CONTROLLER_NODE}/execute_trajectory"
+#: control_msgs/action/FollowJointTrajectory, for joint_trajectory_controller clients
+FOLLOW_JOINT_TRAJECTORY = f"/{CONTROLLER_NODE}/follow_joint_trajectory"
 CONTROLLER_TRAJECTORY = f"/{CONTROLLER_NODE}/joint_trajectory"
 DESIRED_STATE = f"/{CONTROLLER_NODE}/desired_state"
 TRACKING_ERROR = f"/{CONTROLLER_NODE}/tracking_error"
