@@ -157,6 +157,24 @@ def test_a_control_msgs_installed_elsewhere_is_the_only_one(workspace):
     assert colcon_names(root) == ["control_msgs"]
 
 
+def test_a_plain_cmake_build_beside_an_installed_control_msgs_installs_nothing(tmp_path):
+    """`colcon build` without scripts/env.sh (a full ROS install's habit): the package's own
+    CMake check finds the installed one and installs nothing."""
+    ros = tmp_path / "opt_ros_jazzy"
+    (ros / "share/ament_index/resource_index/packages").mkdir(parents=True)
+    (ros / "share/ament_index/resource_index/packages/control_msgs").touch()
+    ours = tmp_path / "install" / "control_msgs"
+    env = dict(os.environ, AMENT_PREFIX_PATH=f"{ours}:{ros}")
+    build = tmp_path / "build"
+    r = subprocess.run(["cmake", "-S", str(ROOT / "src" / "control_msgs"), "-B", str(build),
+                        f"-DCMAKE_INSTALL_PREFIX={ours}"], env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert f"control_msgs is installed in {ros}: that one is used, nothing is built here" in r.stdout
+    r = subprocess.run(["cmake", "--install", str(build)], env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert not ours.exists() or not any(p.is_file() for p in ours.rglob("*"))
+
+
 def test_this_workspace_builds_its_own_where_none_is_installed():
     from ament_index_python.packages import get_package_prefix
 
