@@ -21,6 +21,8 @@ from typing import NamedTuple
 
 from control_msgs.action import FollowJointTrajectory
 
+from minjerk_common.quoting import quote_items
+
 from . import feasibility as codes
 from .feasibility import GoalRefused
 
@@ -78,13 +80,13 @@ def refusal(goal) -> GoalRefused | None:
     its trajectory is looked at (None: nothing)."""
     md = goal.multi_dof_trajectory
     if md.joint_names or md.points:
-        return GoalRefused(codes.INVALID_JOINTS, f"multi_dof_trajectory names {list(md.joint_names)[:8]} with "
+        return GoalRefused(codes.INVALID_JOINTS, f"multi_dof_trajectory names {quote_items(md.joint_names)} with "
                                                  f"{len(md.points)} points; this controller has no planar or floating "
                                                  "joint (leave it empty)")
     for label in ("component_path_tolerance", "component_goal_tolerance"):
         rows = getattr(goal, label)
         if rows:
-            return GoalRefused(codes.INVALID_JOINTS, f"{label} names {[t.joint_name for t in rows][:8]}; component "
+            return GoalRefused(codes.INVALID_JOINTS, f"{label} names {quote_items(t.joint_name for t in rows)}; component "
                                                      "tolerances are for multi-DOF joints, which this controller has "
                                                      "none of (leave it empty)")
     return None
