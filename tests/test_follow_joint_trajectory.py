@@ -82,8 +82,11 @@ def test_only_the_target_later_and_stamp_zero_runs_from_the_current_state(jtc):
     np.testing.assert_allclose(f.desired.positions, Q0, atol=1e-6)
     np.testing.assert_allclose(fb[-1].error.positions, np.subtract(fb[-1].desired.positions, fb[-1].actual.positions),
                                atol=1e-12)
-    ours = [s for s in c.summaries if s.goal_id == bytes(gh.goal_id.uuid).hex()]
-    assert ours and ours[-1].outcome == "succeeded" and max(ours[-1].max_abs_error) < 0.05
+    gid = bytes(gh.goal_id.uuid).hex()
+    # the summary topic and the result come by different ways: wait for the summary
+    c.wait(lambda: any(s.goal_id == gid for s in c.summaries), 10, "the motion's summary")
+    ours = [s for s in c.summaries if s.goal_id == gid]
+    assert ours[-1].outcome == "succeeded" and max(ours[-1].max_abs_error) < 0.05
     c.wait(lambda: c.latest and np.abs(np.subtract(c.latest[-1].position, target)).max() < 0.01, 10, "at the target")
 
 

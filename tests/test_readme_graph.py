@@ -352,6 +352,17 @@ class _Bringup:
         return self.popen.returncode
 
 
+def single_process(documented: dict) -> dict:
+    """The graph of ``--single-process`` as the README's table says it differs: no
+    ``puma_sim_intake`` (its row says so), ``puma_sim`` serving ``/puma_sim/reset`` itself."""
+    import copy
+
+    d = copy.deepcopy(documented)
+    intake = d.pop("/puma_sim_intake")
+    d["/puma_sim"]["services"].update(intake["services"])
+    return d
+
+
 @pytest.mark.parametrize("args", [("--plant", "ideal"), ("--single-process", "--plant", "ideal")],
                          ids=["processes", "single-process"])
 def test_the_readme_tables_are_the_graph(ros_domain, args):
@@ -363,6 +374,8 @@ def test_the_readme_tables_are_the_graph(ros_domain, args):
     from minjerk_interfaces.srv import PlanMotion
 
     documented = node_tables(README.read_text())
+    if "--single-process" in args:
+        documented = single_process(documented)
     b = _Bringup(args, dict(os.environ))
     ctx = Context()
     rclpy.init(context=ctx, domain_id=ros_domain)

@@ -8,23 +8,32 @@ command and report), its model, limits and friction come from there.
 * ``/joint_states`` -> one ``/effort_command`` per state (lockstep; header.stamp = the
   state's stamp, header.frame_id = this controller's commander id
   ``<fully qualified node name>#<8 hex>``), ``~/tracking_error`` every tick.
-* ``/ct_pid_controller/execute_trajectory`` (minjerk_interfaces/action/ExecuteTrajectory):
-  every goal is accepted; its trajectory is checked off the control path (a worker
-  thread: :func:`.feasibility.check_trajectory`); a refused goal ends at once (abort) with
-  its code and reason and no feedback before; a goal that passes gets one feedback at
-  once (trajectory_time <= 0 while it waits for its start stamp), then feedback at
-  ``feedback_rate`` Hz of sim time while it runs; cancel stops the arm smoothly; the
-  result carries the motion's summary.
-* ``/ct_pid_controller/follow_joint_trajectory`` (control_msgs/action/FollowJointTrajectory):
-  the same goals for joint_trajectory_controller clients, their edges mapped by :mod:`.jtc`.
-* ``/ct_pid_controller/joint_trajectory`` (trajectory_msgs/JointTrajectory): the same
-  goals fire-and-forget (kind ""), outcome on the summary topic only.
+* ``/ct_pid_controller/execute_trajectory`` (minjerk_interfaces/action/ExecuteTrajectory),
+  ``/ct_pid_controller/follow_joint_trajectory`` (control_msgs/action/FollowJointTrajectory,
+  for joint_trajectory_controller clients: :mod:`.jtc`) and
+  ``/ct_pid_controller/joint_trajectory`` (trajectory_msgs/JointTrajectory, fire-and-forget,
+  kind "", outcome on the summary topic only) are served by the front door
+  ``ct_pid_controller_intake`` (:mod:`.intake`), a process this node starts
+  (``front_door_process``): this process never takes an unbounded message. The front door
+  hands each goal over in bounded pieces (``/ct_pid_controller/_goal_chunk``, :mod:`.pieces`);
+  here every goal is checked off the control path (a worker thread:
+  :func:`.feasibility.check_trajectory`); a refused goal ends at once (abort) with its code
+  and reason and no feedback before; a goal that passes gets one feedback at once
+  (trajectory_time <= 0 while it waits for its start stamp), then feedback at
+  ``feedback_rate`` Hz of sim time while it runs; cancel (``~/_goal_cancel``) stops the arm
+  smoothly; feedback and the result (the motion's summary) go back in order on
+  ``~/_goal_event``.
 * ``header.stamp`` of a trajectory is its start in sim time: zero = the first tick after it
   passed its checks; a stamp not after the controller's time is refused
   (OLD_HEADER_TIMESTAMP); a later stamp waits.
 * ``/puma_sim/commander`` (std_msgs/String, transient local): when another commander holds
   the arm, the running goal ends ABORTED_LOST_ARM and nothing is commanded until the arm
   is free. Never published (a sim without the claim): the controller just commands.
+* ``/puma_sim/resets`` (sensor_msgs/JointState, transient local): the sim announces each
+  reset (the stamp of the state it made). A reset announced aborts the goal
+  (ABORTED_STATE_JUMP) and holds the new state; a position jump or a stamp going back that
+  no announcement explains within :data:`RESET_GRACE` s of wall time is a fault: the goal
+  aborts with the reason and nothing is commanded until a reset is announced.
 * ``/ct_pid_controller/desired_state`` (minjerk_interfaces/srv/DesiredState): the desired
   (q, q', q'') at a sim time from the latest tick on (0 = the latest tick), for a planner
   that splices a new goal at a stamp ahead (:meth:`.supervisor.Supervisor.desired_state`).
@@ -46,37 +55,36 @@ import secrets
 import sys
 import time
 import traceback
-import uuid
 from array import array
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectoryPoint
+from unique_identifier_msgs.msg import UUID
 
 from minjerk_common import names as N
+from minjerk_common.companion import Companion
+from minjerk_common.memory import release_freed
 from minjerk_common.joints import JointMismatch, order, pick
 from minjerk_common.params import Param, ParameterError, ParameterSet
 from minjerk_common.quoting import quote
 from minjerk_common.spin import run
-from minjerk_common.stamps import durations_to_seconds, set_ns, to_ns, to_seconds
-from minjerk_interfaces.action import ExecuteTrajectory
-from minjerk_interfaces.msg import MotionSummary, TrackingError
-from minjerk_interfaces.srv import DesiredState
+from minjerk_common.stamps import set_ns, to_ns
+from minjerk_interfaces.msg import GoalEvent, MotionSummary, TrackingError
+from minjerk_interfaces.srv import DesiredState, GoalChunk
 from puma_description.robot import DEFAULT_ROBOT, RobotFileError, load_robot
 
 from . import feasibility as codes
-from . import jtc
 from .feasibility import GoalRefused, Limits, check_trajectory, model_dynamics
 from .law import Controller, Friction, make_gains
 from .model import build_model
+from .pieces import Assembly, row_width
 from .supervisor import POLICIES, Finished, Feedback, Goal, Supervisor, SupervisorConfig, Tolerances, resolve_tolerances
 
 NODE_NAME = N.CONTROLLER_NODE
@@ -131,8 +139,9 @@ SCHEMA = (
           "feedforward torque may pass the robot's limits (a t_min plan touches them).", range=(0.0, 1.0)),
     Param("state_timeout", 1.0, "Wall time without /joint_states before the goal aborts and commanding stops.",
           unit="s", range=(0.0, 3600.0), exclusive_min=True, read_only=True),
-    Param("state_jump_threshold", 0.05, "A position change between consecutive states above this is a reset "
-          "of the arm: abort, hold the new position.", unit="rad", range=(0.0, 10.0), exclusive_min=True),
+    Param("state_jump_threshold", 0.05, "A position change between consecutive states above this that no "
+          "reset announced by the sim (/puma_sim/resets) explains is a fault: abort, stop commanding until a "
+          "reset.", unit="rad", range=(0.0, 10.0), exclusive_min=True),
     Param("new_trajectory_policy", "replace", "A goal arriving while one runs: replace (the old one is "
           "PREEMPTED when the new one starts) or reject (the new one is refused).", choices=POLICIES),
     Param("feedback_rate", 20.0, "Action feedback rate in sim time.", unit="Hz", range=(10.0, 1000.0)),
@@ -140,36 +149,29 @@ SCHEMA = (
           range=(0.0, 3600.0), exclusive_min=True, read_only=True),
     Param("joint_states_topic", N.JOINT_STATES, "Measured joint state.", read_only=True),
     Param("effort_command_topic", N.EFFORT_COMMAND, "Commanded joint torques.", read_only=True),
-    Param("trajectory_topic", N.CONTROLLER_TRAJECTORY, "Fire-and-forget trajectory input.", read_only=True),
+    Param("trajectory_topic", N.CONTROLLER_TRAJECTORY, "Fire-and-forget trajectory input (served by the front "
+          "door).", read_only=True),
+    Param("front_door_process", True, "Start the front door ct_pid_controller_intake (python -m "
+          "ct_pid_controller.intake) as a process of its own that lives and dies with this node: it serves the "
+          "execute_trajectory action and the trajectory topic, so that no unbounded message reaches this "
+          "process. false: whoever starts this node starts the front door (bringup --single-process).",
+          read_only=True),
 )
 
+#: goals of at least this many points give their freed memory back when they end
+TRIM_POINTS = 10_000
+#: s, the interpreter's thread switch interval in this process (the default is 5 ms)
+SWITCH_INTERVAL = 0.0005
+
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+#: wall time a state jump waits for the sim's reset announcement (another topic: either may
+#: come first) before it is a fault; far above a delivery on one machine, below state_timeout
+RESET_GRACE = 0.5
 
 
 def _f64(x) -> array:
     # The generated float64[] setters take an array('d') as it is: no per-element work.
     return array("d", np.ascontiguousarray(x, dtype=float).tobytes())
-
-
-def trajectory_arrays(msg: JointTrajectory):
-    """times (K,), positions (K, m), velocities, accelerations ((K, m) or empty) of a message;
-    GoalRefused(INVALID_GOAL) when the points are ragged."""
-    pts = msg.points
-    if not pts:
-        raise GoalRefused(codes.INVALID_GOAL, "the trajectory has no points")
-    times = durations_to_seconds(p.time_from_start for p in pts)
-    out = []
-    for f in ("positions", "velocities", "accelerations"):
-        rows = [getattr(p, f) for p in pts]
-        lens = {len(r) for r in rows}
-        if f != "positions" and lens <= {0}:
-            out.append(None)
-            continue
-        if len(lens) > 1:
-            raise GoalRefused(codes.INVALID_GOAL, f"the points carry different numbers of {f} (from {min(lens)} "
-                                                  f"to {max(lens)}); each needs one per joint name")
-        out.append(np.array(rows, dtype=float).reshape(len(pts), -1))
-    return times, out[0], out[1], out[2]
 
 
 class CtPidControllerNode(Node):
@@ -203,9 +205,13 @@ class CtPidControllerNode(Node):
         self.commander_id = f"{self.get_fully_qualified_name()}#{secrets.token_hex(4)}"
         self.holder = None  # never heard from the sim
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="goal-checks")
+        # A tick that needs the GIL while the checks hold it waits up to the switch interval,
+        # several times per tick (5 ms by default: tens of ms while a 200,000-point goal is checked).
+        sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
         self._checked: queue.SimpleQueue = queue.SimpleQueue()
         self._early: list = []  # (wall time, Goal) checked before the first state
-        self._goals = {}  # goal id -> [goal handle or None, Future or None, cancel requested]
+        self._goals = {}  # goal id -> [from the action (else the topic), None, cancel requested]
+        self._assembly: tuple[str, Assembly] | None = None  # the goal whose pieces are coming in
         self._state_idx = None
         self._state_names = None
         self._last_state_wall = None
@@ -222,25 +228,26 @@ class CtPidControllerNode(Node):
         self.sum_pub = self.create_publisher(MotionSummary, "~/motion_summary", latched)
         self.diag_pub = self.create_publisher(DiagnosticArray, N.DIAGNOSTICS, 10)
         self.create_subscription(JointState, p.joint_states_topic, self.on_joint_state, 10)
-        self.create_subscription(JointTrajectory, p.trajectory_topic, self.on_trajectory, 10)
         holder_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(String, N.SIM_COMMANDER, self.on_commander, holder_qos)
-        self.action = ActionServer(self, ExecuteTrajectory, N.EXECUTE_TRAJECTORY, execute_callback=self._execute,
-                                   goal_callback=lambda _goal: GoalResponse.ACCEPT,
-                                   cancel_callback=self._on_cancel,
-                                   # a client that falls behind a fast lockstep sim still gets every one
-                                   feedback_pub_qos_profile=QoSProfile(depth=100))
-        # the same goals for joint_trajectory_controller clients (jtc.py maps the edges)
-        self._jtc_goals: set[str] = set()
-        self.jtc_action = ActionServer(self, jtc.ACTION, N.FOLLOW_JOINT_TRAJECTORY, execute_callback=self._execute_jtc,
-                                       goal_callback=lambda _goal: GoalResponse.ACCEPT,
-                                       cancel_callback=self._on_cancel,
-                                       feedback_pub_qos_profile=QoSProfile(depth=100))
+        self._jump_wall = None  # wall time a pending state jump was first seen
+        self.create_subscription(JointState, N.SIM_RESETS, self.on_reset_announced, QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        # The front door's endpoints: bounded types only (README, "Huge requests"). Events are
+        # reliable and deep (50 s of feedback at 20 Hz), so that a front door busy converting a
+        # huge goal loses none, and never block a tick.
+        events = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.event_pub = self.create_publisher(GoalEvent, N.GOAL_EVENT, events)
+        self.create_subscription(UUID, N.GOAL_CANCEL, self.on_cancel, events)
+        self.create_service(GoalChunk, N.GOAL_CHUNK, self.on_goal_chunk)
         self.create_service(DesiredState, N.DESIRED_STATE, self.on_desired_state)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.01, self.on_watchdog, clock=steady)
         self.create_timer(p.diagnostics_period, self.publish_diagnostics, clock=steady)
+        self.front_door = (Companion("ct_pid_controller.intake",
+                                     ["-p", f"trajectory_topic:={p.trajectory_topic}"])
+                           if p.front_door_process else None)
         g = self.controller.gains
         self.get_logger().info(
             f"ready as commander {self.commander_id}: robot {robot.describe()}; w = {p.natural_frequency} rad/s, kp = "
@@ -299,29 +306,35 @@ class CtPidControllerNode(Node):
             return None
         return s.join_state(stamp_ns)
 
-    def _submit(self, gid: str, traj: JointTrajectory, kind: str, path=(), goal=(), goal_time=0.0) -> None:
-        """Check the goal in the worker; the result comes back through ``_checked``."""
+    def _submit(self, gid: str, asm: Assembly) -> None:
+        """Check the assembled goal in the worker; the result comes back through ``_checked``."""
         limits, dynamics = self._limits()
         slack = self.params.limit_slack
         defaults = self.supervisor.config.tolerances
         names = self.joint_names
-        start = self._fit_start(to_ns(traj.header.stamp))  # here, not in the worker: the supervisor is not shared
+        h = asm.header
+        start = self._fit_start(h.stamp_ns)  # here, not in the worker: the supervisor is not shared
+        big = asm.points >= TRIM_POINTS
 
         def check():
             try:
-                times, pos, vel, acc = trajectory_arrays(traj)
-                t = check_trajectory(traj.joint_names, names, times, pos, vel, acc, limits, dynamics, slack,
+                times, pos, vel, acc = asm.arrays()
+                t = check_trajectory(h.joint_names, names, times, pos, vel, acc, limits, dynamics, slack,
                                      start=start)
-                tol = resolve_tolerances(defaults, names, path, goal, goal_time)
-                self._checked.put(Goal(gid, t, kind, to_ns(traj.header.stamp), tol))
+                tol = resolve_tolerances(defaults, names, h.path, h.goal, h.goal_time)
+                self._checked.put(Goal(gid, t, h.kind, h.stamp_ns, tol))
             except GoalRefused as e:
-                self._checked.put((gid, kind, e.code, e.reason))
+                self._checked.put((gid, h.kind, e.code, e.reason))
             except Exception as e:  # noqa: BLE001 - a bug: refused (never a lost goal), the details logged
                 where = traceback.extract_tb(e.__traceback__)[-1]
                 self.get_logger().error(f"goal {gid}: the check failed (a bug): {type(e).__name__}: "
                                         f"{quote(str(e), 200)} at {where.filename}:{where.lineno}")
-                self._checked.put((gid, kind, codes.INVALID_GOAL, "the controller could not check the goal "
+                self._checked.put((gid, h.kind, codes.INVALID_GOAL, "the controller could not check the goal "
                                                                   "(an internal error, logged): refused"))
+            finally:
+                asm.table = None  # the trajectory keeps what it needs
+                if big:
+                    release_freed()
 
         self._worker.submit(check)
 
@@ -349,72 +362,71 @@ class CtPidControllerNode(Node):
             else:
                 self._handle(self.supervisor.offer(item))  # with no state yet: refused, with the reason
 
-    def on_trajectory(self, msg: JointTrajectory) -> None:
-        gid = uuid.uuid4().hex
-        self._goals[gid] = [None, None, False]
-        self._submit(gid, msg, "")
-
-    async def _execute(self, gh):
-        gid = bytes(gh.goal_id.uuid).hex()
-        fut = Future()
-        self._goals[gid] = [gh, fut, False]
-        g = gh.request
-        self._submit(gid, g.trajectory, g.kind,
-                     [(t.name, t.position, t.velocity) for t in g.path_tolerance],
-                     [(t.name, t.position, t.velocity) for t in g.goal_tolerance],
-                     to_seconds(g.goal_time_tolerance))
-        result = await fut
-        if result.error_code == codes.SUCCESSFUL:
-            gh.succeed()
-        elif result.error_code == codes.CANCELED and gh.is_cancel_requested:
-            gh.canceled()
-        else:
-            gh.abort()
-        return result
-
-    async def _execute_jtc(self, gh):
-        gid = bytes(gh.goal_id.uuid).hex()
-        fut = Future()
-        self._goals[gid] = [gh, fut, False]
-        self._jtc_goals.add(gid)
-        g = gh.request
-        refused = jtc.refusal(g)
-        if refused is not None:
-            self._handle(self.supervisor.refuse(gid, "", refused.code, refused.reason))
-        else:
-            self._submit(gid, g.trajectory, "",
-                         [(t.name, t.position, t.velocity) for t in g.path_tolerance],
-                         [(t.name, t.position, t.velocity) for t in g.goal_tolerance],
-                         to_seconds(g.goal_time_tolerance))
+    def on_goal_chunk(self, req, res):
+        """One piece of a goal from the front door (:mod:`.pieces`): bounded, so taking it costs a
+        tick at most a copy of ~1 MB. The last piece submits the goal to the checks."""
+        gid = bytes(req.goal_id).hex()
+        res.ok, res.message = True, ""
+        if req.index == 0:
+            self._goals[gid] = [bool(req.from_action), None, False]
+            if req.refusal_code:
+                self._handle(self.supervisor.refuse(gid, req.kind, req.refusal_code, req.refusal))
+                return res
+            if self._assembly is not None:  # its front door gave up on it (no answer in time)
+                self._refuse_assembly("a newer goal arrived before all of its pieces")
+            try:
+                asm = Assembly(int(req.points), len(req.joint_names), req.has_velocities, req.has_accelerations,
+                               int(req.count), codes.MAX_POINTS * row_width(self.n, True, True))
+                asm.header = _Header(req)
+            except ValueError as e:
+                self._handle(self.supervisor.refuse(gid, req.kind, codes.INVALID_GOAL, str(e)))
+                res.ok, res.message = False, str(e)
+                return res
+            self._assembly = (gid, asm)
+        if self._assembly is None or self._assembly[0] != gid:
+            res.ok, res.message = False, f"piece {req.index} of goal {gid}, whose first piece did not come"
+            return res
+        asm = self._assembly[1]
         try:
-            result = await fut
-        finally:
-            self._jtc_goals.discard(gid)
-        return jtc.finish(gh, result.error_code, result.error_string, result.summary.samples > 0)
+            complete = asm.add(int(req.index), req.data)
+        except ValueError as e:
+            self._refuse_assembly(str(e))
+            res.ok, res.message = False, str(e)
+            return res
+        if complete:
+            self._assembly = None
+            if self._goals.get(gid, [None, None, False])[2]:
+                self._handle([Finished(gid, asm.header.kind, codes.CANCELED, "canceled before it started",
+                                       self.supervisor.last_t_ns or 0, 0.0)])
+            else:
+                self._submit(gid, asm)
+        return res
 
-    def _on_cancel(self, gh):
-        gid = bytes(gh.goal_id.uuid).hex()
+    def _refuse_assembly(self, reason: str) -> None:
+        gid, asm = self._assembly
+        self._assembly = None
+        self._handle(self.supervisor.refuse(gid, asm.header.kind, codes.INVALID_GOAL, reason))
+
+    def on_cancel(self, msg: UUID) -> None:
+        gid = bytes(msg.uuid).hex()
         entry = self._goals.get(gid)
         if entry is None:
-            return CancelResponse.REJECT
+            return
         entry[2] = True
         self._handle(self.supervisor.cancel(gid))
-        return CancelResponse.ACCEPT
 
     def _handle(self, events) -> None:
         for ev in events:
             entry = self._goals.get(ev.goal_id)
             if isinstance(ev, Feedback):
-                if entry is not None and entry[0] is not None:
-                    fb = self._feedback(ev)
-                    if ev.goal_id in self._jtc_goals:
-                        fb = jtc.feedback(fb.header, fb.joint_names, fb.desired, fb.actual, fb.error)
-                    entry[0].publish_feedback(fb)
+                if entry is not None and entry[0]:
+                    self.event_pub.publish(self._feedback(ev))
                 continue
             self._finished(ev, entry)
 
     def _feedback(self, ev: Feedback):
-        fb = ExecuteTrajectory.Feedback()
+        fb = GoalEvent(finished=False)
+        fb.goal_id = list(bytes.fromhex(ev.goal_id))
         set_ns(fb.header.stamp, ev.t_ns)
         fb.joint_names = self.joint_names
         fb.trajectory_time = float(ev.trajectory_time)
@@ -434,7 +446,7 @@ class CtPidControllerNode(Node):
         m = MotionSummary()
         set_ns(m.header.stamp, f.t_ns)
         m.header.frame_id = self.commander_id
-        m.goal_id = f.goal_id if entry is not None and entry[0] is not None else ""
+        m.goal_id = f.goal_id if entry is not None and entry[0] else ""
         m.kind = f.kind
         m.joint_names = self.joint_names
         m.outcome = f.outcome
@@ -449,8 +461,10 @@ class CtPidControllerNode(Node):
         m.peak_effort = _f64(stats[2])
         m.saturation_count = [int(x) for x in stats[3]]
         self.sum_pub.publish(m)
-        if entry is not None and entry[1] is not None and not entry[1].done():
-            entry[1].set_result(ExecuteTrajectory.Result(error_code=int(f.code), error_string=f.reason, summary=m))
+        if entry is not None and entry[0]:
+            ev = GoalEvent(finished=True, summary=m)
+            ev.goal_id = list(bytes.fromhex(f.goal_id))
+            self.event_pub.publish(ev)
 
     # ----------------------------------------------------------------- ticks
     def _read_state(self, msg: JointState):
@@ -477,6 +491,11 @@ class CtPidControllerNode(Node):
             except Exception as e:  # noqa: BLE001 - a bug must not leave the arm without a command
                 self.get_logger().error(f"control tick failed: {e!r}")
                 tick = self.supervisor.bad_state(t_ns, f"internal error: {e!r}")
+        if self.supervisor.pending_jump:
+            if self._jump_wall is None:
+                self._jump_wall = self._last_state_wall
+        else:
+            self._jump_wall = None
         if tick.command is not None:
             self._command(msg.header.stamp, tick.command)
             if tick.e is not None and not tick.repeat:
@@ -521,7 +540,7 @@ class CtPidControllerNode(Node):
         res.position, res.velocity, res.acceleration = (_f64(x) for x in a.desired)
         res.moving = bool(a.moving)
         entry = self._goals.get(a.goal_id)
-        res.goal_id = a.goal_id if entry is not None and entry[0] is not None else ""
+        res.goal_id = a.goal_id if entry is not None and entry[0] else ""
         res.message = ("moving" if a.moving else "holding") + (f" (goal {res.goal_id})" if res.goal_id else "")
         return res
 
@@ -530,8 +549,15 @@ class CtPidControllerNode(Node):
         self._handle(self.supervisor.commander(msg.data, self.commander_id))
         self.publish_diagnostics()
 
+    def on_reset_announced(self, msg: JointState) -> None:
+        self.supervisor.reset_announced(to_ns(msg.header.stamp))
+
     def on_watchdog(self) -> None:
         self._drain()
+        if self._jump_wall is not None and time.monotonic() - self._jump_wall > RESET_GRACE:
+            self._jump_wall = None
+            self._handle(self.supervisor.jump_unexplained())
+            self.publish_diagnostics()
         if self._last_state_wall is None:
             return
         age = time.monotonic() - self._last_state_wall
@@ -550,6 +576,7 @@ class CtPidControllerNode(Node):
             "waiting for states": (WARN, "waiting for /joint_states"),
             "stale": (ERROR, f"/joint_states older than {self.params.state_timeout} s: stopped commanding"),
             "lost": (ERROR, f"the arm is commanded by {s.lost_to!r}: stopped commanding"),
+            "state jump": (ERROR, f"{s.jump_fault}: not commanding until the simulator announces a reset"),
         }.get(mode, (OK, mode))
         if s.fault:
             st.level, st.message = ERROR, f"bad joint state, holding the last command: {s.fault}"
@@ -565,9 +592,28 @@ class CtPidControllerNode(Node):
 
     def close(self) -> None:
         self._worker.shutdown(wait=False, cancel_futures=True)
-        for gh, fut, _ in list(self._goals.values()):
-            if fut is not None and not fut.done():
-                fut.cancel()
+        if self.front_door is not None:
+            self.front_door.stop()
+
+
+class _Header:
+    """What piece 0 of a goal says besides its rows (GoalChunk's bounded fields, as Python values)."""
+
+    def __init__(self, req):
+        self.kind = str(req.kind)
+        self.joint_names = [str(x) for x in req.joint_names]
+        self.stamp_ns = to_ns(req.stamp)
+        self.goal_time = float(req.goal_time_tolerance)
+        self.path = _tolerance_rows(req.path_tolerance_names, req.path_tolerance)
+        self.goal = _tolerance_rows(req.goal_tolerance_names, req.goal_tolerance)
+
+
+def _tolerance_rows(names, values):
+    """(name, position, velocity) rows of a flat (position, velocity) per name array."""
+    v = list(values)
+    if len(v) != 2 * len(names):
+        raise ValueError(f"{len(names)} tolerance names with {len(v)} values (two per name)")
+    return [(str(n), v[2 * i], v[2 * i + 1]) for i, n in enumerate(names)]
 
 
 def main(args=None) -> None:

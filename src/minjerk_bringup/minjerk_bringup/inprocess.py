@@ -214,7 +214,7 @@ class ClosedLoop:
         from minjerk_common.stamps import seconds_to_ns, split_ns
 
         sec, nsec = split_ns(seconds_to_ns(time))
-        times = sec.astype(float) + nsec * 1e-9  # as trajectory_arrays reads time_from_start
+        times = sec.astype(float) + nsec * 1e-9  # as the front door (intake.goal_table) reads time_from_start
         limits, dynamics = self.limits(checks)
         traj = check_trajectory(self.joint_names, self.joint_names, times, np.asarray(q, float),
                                 np.asarray(qd, float), np.asarray(qdd, float), limits, dynamics,
@@ -244,6 +244,7 @@ class ClosedLoop:
         ok, msg = self.stepper.reset(list(np.asarray(q, float)), 0.0)
         if not ok:
             raise ValueError(f"/puma_sim/reset refused: {msg}")
+        self.supervisor.reset_announced(self.stepper.stamp_ns)  # as /puma_sim/resets announces it
         return self.stepper.stamp_ns
 
     def run_until(self, t_ns: int) -> None:
