@@ -11,6 +11,9 @@ clients are unchanged:
   in bounded pieces (:mod:`.pieces`, ``/ct_pid_controller/_goal_chunk``), which checks and runs
   the goal as before. Its feedback and result come back on ``/ct_pid_controller/_goal_event``,
   cancel goes to ``/ct_pid_controller/_goal_cancel``;
+* the action ``/ct_pid_controller/follow_joint_trajectory`` (control_msgs'
+  FollowJointTrajectory, for joint_trajectory_controller clients): the same path, a goal
+  without a kind; :mod:`.jtc` maps its edges (multi-DOF refusals, feedback, result codes);
 * the topic ``/ct_pid_controller/joint_trajectory`` (fire-and-forget, outcome on
   ``~/motion_summary``), relayed the same way.
 
@@ -36,7 +39,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
-from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from unique_identifier_msgs.msg import UUID
 
 from minjerk_common import names as N
@@ -50,6 +53,7 @@ from minjerk_interfaces.msg import GoalEvent
 from minjerk_interfaces.srv import GoalChunk
 
 from . import feasibility as codes
+from . import jtc
 from .feasibility import GoalRefused, check_point_count
 from .pieces import MAX_JOINTS, MAX_KIND, MAX_NAME, MAX_REFUSAL, piece_count, split
 
@@ -148,7 +152,8 @@ class ControllerIntakeNode(Node):
         self.cancel_pub = self.create_publisher(UUID, N.GOAL_CANCEL, EVENT_QOS)
         self.create_subscription(GoalEvent, N.GOAL_EVENT, self.on_event, EVENT_QOS, callback_group=g)
         self.goals: dict[str, list] = {}  # goal id (hex) -> [goal handle, Future of the summary]
-        self.action = None
+        self.jtc_goals: set[str] = set()  # the goals of those that came as FollowJointTrajectory
+        self.action = self.jtc_action = None
         self._sending = False
         self._turns: list[Future] = []
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -167,9 +172,14 @@ class ControllerIntakeNode(Node):
                                    cancel_callback=self._on_cancel, callback_group=self.group,
                                    # a client that falls behind a fast lockstep sim still gets every one
                                    feedback_pub_qos_profile=QoSProfile(depth=100))
+        self.jtc_action = ActionServer(self, jtc.ACTION, N.FOLLOW_JOINT_TRAJECTORY, execute_callback=self._execute_jtc,
+                                       goal_callback=lambda _goal: GoalResponse.ACCEPT,
+                                       cancel_callback=self._on_cancel, callback_group=self.group,
+                                       feedback_pub_qos_profile=QoSProfile(depth=100))
         self.create_subscription(JointTrajectory, self.params.trajectory_topic, self.on_trajectory, 10,
                                  callback_group=self.group)
-        self.get_logger().info(f"serving {N.EXECUTE_TRAJECTORY} and {self.params.trajectory_topic}")
+        self.get_logger().info(f"serving {N.EXECUTE_TRAJECTORY}, {N.FOLLOW_JOINT_TRAJECTORY} and "
+                               f"{self.params.trajectory_topic}")
 
     # ------------------------------------------------------------- converting
     @staticmethod
@@ -242,16 +252,22 @@ class ControllerIntakeNode(Node):
         return ""
 
     # ------------------------------------------------------------------ goals
-    async def _execute(self, gh):
+    async def _follow(self, gh, kind: str, refused: GoalRefused | None = None):
+        """Run an action goal (either action: the same fields) through the controller:
+        (our result code, the reason, the motion's summary or None when it never got there)."""
         gid = bytes(gh.goal_id.uuid)
         fut = Future()
         self.goals[gid.hex()] = [gh, fut]
         g = gh.request
         big = len(g.trajectory.points) > TRIM_POINTS
         try:
-            pieces = self._pieces(gid, True, g.trajectory, g.kind,
+            if refused is not None:
+                raise refused
+            pieces = self._pieces(gid, True, g.trajectory, kind,
                                   [t for t in g.path_tolerance], [t for t in g.goal_tolerance],
                                   to_seconds(g.goal_time_tolerance))
+        except GoalRefused as e:
+            pieces = self._refusal(gid, True, kind, e.code, e.reason)
         except Exception as e:  # noqa: BLE001 - a refusal with the reason, never a lost goal
             pieces = self._refusal(gid, True, "", codes.INVALID_GOAL, f"cannot read the goal: {type(e).__name__}: {e}")
         # Nothing of the message is needed any more; the goal handle keeps the request for the
@@ -268,21 +284,38 @@ class ControllerIntakeNode(Node):
             release_freed(collect=True)
         if why:
             self.goals.pop(gid.hex(), None)
-            gh.abort()
-            return ExecuteTrajectory.Result(error_code=codes.INVALID_GOAL, error_string=why)
+            return codes.INVALID_GOAL, why, None
         summary = await fut
         if summary is None:  # shutting down
-            gh.abort()
-            return ExecuteTrajectory.Result(error_code=codes.INVALID_GOAL,
-                                            error_string=f"{NODE_NAME} stopped before the goal ended")
-        code = int(summary.error_code)
+            return codes.INVALID_GOAL, f"{NODE_NAME} stopped before the goal ended", None
+        return int(summary.error_code), summary.error_string, summary
+
+    async def _execute(self, gh):
+        code, reason, summary = await self._follow(gh, gh.request.kind)
         if code == codes.SUCCESSFUL:
             gh.succeed()
         elif code == codes.CANCELED and gh.is_cancel_requested:
             gh.canceled()
         else:
             gh.abort()
-        return ExecuteTrajectory.Result(error_code=code, error_string=summary.error_string, summary=summary)
+        result = ExecuteTrajectory.Result(error_code=code, error_string=reason)
+        if summary is not None:
+            result.summary = summary
+        return result
+
+    async def _execute_jtc(self, gh):
+        gid = bytes(gh.goal_id.uuid).hex()
+        self.jtc_goals.add(gid)
+        g = gh.request
+        refused = jtc.refusal(g)
+        # the parts of the message ours has no use for, let go as the trajectory is (_follow)
+        g.multi_dof_trajectory = MultiDOFJointTrajectory()
+        g.component_path_tolerance, g.component_goal_tolerance = [], []
+        try:
+            code, reason, summary = await self._follow(gh, "", refused)
+        finally:
+            self.jtc_goals.discard(gid)
+        return jtc.finish(gh, code, reason, summary is not None and summary.samples > 0)
 
     def on_trajectory(self, msg: JointTrajectory) -> None:
         big = len(msg.points) > TRIM_POINTS
@@ -310,9 +343,12 @@ class ControllerIntakeNode(Node):
             if not fut.done():
                 fut.set_result(ev.summary)
             return
-        fb = ExecuteTrajectory.Feedback(header=ev.header, joint_names=ev.joint_names,
-                                        trajectory_time=ev.trajectory_time, desired=ev.desired, actual=ev.actual,
-                                        error=ev.error)
+        if gid in self.jtc_goals:
+            fb = jtc.feedback(ev.header, ev.joint_names, ev.desired, ev.actual, ev.error)
+        else:
+            fb = ExecuteTrajectory.Feedback(header=ev.header, joint_names=ev.joint_names,
+                                            trajectory_time=ev.trajectory_time, desired=ev.desired, actual=ev.actual,
+                                            error=ev.error)
         try:
             gh.publish_feedback(fb)
         except Exception:  # noqa: BLE001 - the goal just ended on the client's side

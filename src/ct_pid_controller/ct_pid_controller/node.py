@@ -8,7 +8,9 @@ command and report), its model, limits and friction come from there.
 * ``/joint_states`` -> one ``/effort_command`` per state (lockstep; header.stamp = the
   state's stamp, header.frame_id = this controller's commander id
   ``<fully qualified node name>#<8 hex>``), ``~/tracking_error`` every tick.
-* ``/ct_pid_controller/execute_trajectory`` (minjerk_interfaces/action/ExecuteTrajectory) and
+* ``/ct_pid_controller/execute_trajectory`` (minjerk_interfaces/action/ExecuteTrajectory),
+  ``/ct_pid_controller/follow_joint_trajectory`` (control_msgs/action/FollowJointTrajectory,
+  for joint_trajectory_controller clients: :mod:`.jtc`) and
   ``/ct_pid_controller/joint_trajectory`` (trajectory_msgs/JointTrajectory, fire-and-forget,
   kind "", outcome on the summary topic only) are served by the front door
   ``ct_pid_controller_intake`` (:mod:`.intake`), a process this node starts

@@ -27,6 +27,8 @@ SIM_RELEASE = f"/{SIM_NODE}/release"
 SIM_RESETS = f"/{SIM_NODE}/resets"
 
 EXECUTE_TRAJECTORY = f"/{CONTROLLER_NODE}/execute_trajectory"
+#: control_msgs/action/FollowJointTrajectory, for joint_trajectory_controller clients
+FOLLOW_JOINT_TRAJECTORY = f"/{CONTROLLER_NODE}/follow_joint_trajectory"
 CONTROLLER_TRAJECTORY = f"/{CONTROLLER_NODE}/joint_trajectory"
 DESIRED_STATE = f"/{CONTROLLER_NODE}/desired_state"
 TRACKING_ERROR = f"/{CONTROLLER_NODE}/tracking_error"
