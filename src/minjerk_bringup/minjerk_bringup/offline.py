@@ -120,7 +120,9 @@ def _via_rows(vias, n):
 
 def print_summary(kind, duration, t_min, t_min_j, pv, pa, pj, names, configuration, message, out=sys.stdout):
     print(f"{kind}: T = {duration:.4f} s, T_min = {t_min:.4f} s, configuration {configuration!r}", file=out)
-    w = max(8, *(len(n) for n in names))
+    # an omit_trajectory answer carries no joint names: number the joints its peaks describe
+    names = list(names) or [f"joint {i + 1}" for i in range(len(pv))]
+    w = max([8, *(len(n) for n in names)])
     print(f"  {'joint':<{w}} {'T_min_i (s)':>11} {'|v| (rad/s)':>12} {'|a| (rad/s2)':>13} {'|j| (rad/s3)':>13}", file=out)
     for i, n in enumerate(names):
         # No per-joint T_min for the Section 5 kinds and through vias (the joints share one solution).

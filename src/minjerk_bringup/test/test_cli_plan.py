@@ -138,3 +138,16 @@ def test_bad_new_options_refused_with_reasons(args, needle):
     assert r.returncode == 2
     assert needle.lower() in r.stderr.lower(), r.stderr
     assert r.stdout == ""
+
+
+def test_the_summary_of_an_answer_without_its_trajectory_numbers_the_joints():
+    """``call --omit-trajectory``: the answer has peaks but no joint names (it crashed)."""
+    import io
+
+    from minjerk_bringup.offline import print_summary
+
+    out = io.StringIO()
+    print_summary("min_energy", 1.0, 0.4, [0.3, 0.4], [1.0, 2.0], [3.0, 4.0], [5.0, 6.0], [], "", "", out=out)
+    lines = out.getvalue().splitlines()
+    assert lines[2].split()[:2] == ["joint", "1"] and lines[3].split()[:2] == ["joint", "2"], lines
+    assert "6.00" in lines[3]
