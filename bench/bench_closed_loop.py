@@ -515,7 +515,8 @@ def profile_plant(plant, n=2000):
     rows = {}
     try:
         nodes = make_nodes()
-        sim, ctrl, planner = nodes
+        by_name = {nd.get_name(): nd for nd in nodes}  # single.make_nodes: the front door too
+        sim, ctrl, planner = by_name["puma_sim"], by_name["ct_pid_controller"], by_name["minjerk_planner"]
         for nd in nodes:
             rclpy.logging.set_logger_level(nd.get_name(), rclpy.logging.LoggingSeverity.WARN)
         # --- puma_sim: effort_command callback = validate + plant step + publish state and clock
@@ -556,10 +557,8 @@ def profile_plant(plant, n=2000):
         cm = ClockMsg()
         rows["ct_pid_controller /clock callback (TimeSource)"] = _per_call(
             ctrl._time_source.clock_callback, [(cm,)] * n)
-        # --- minjerk_planner: /joint_states callback
-        js = JointState(name=list(table.joint_names), position=q0.tolist(), velocity=[0.0] * 6,
-                        effort=[0.0] * 6)
-        rows["minjerk_planner /joint_states callback"] = _per_call(planner._on_joint_states, [(js,)] * n)
+        # minjerk_planner has no /joint_states callback: it takes the newest state on demand
+        # (minjerk_planner.node.JointStateReader), so the stream costs it no Python work.
         # --- executor cycle: publish one JointState + spin_once dispatching a do-nothing callback
         bare = rclpy.create_node("bench_closed_loop_cycle")
         got = [0]

@@ -29,6 +29,7 @@ import argparse
 import pathlib
 import sys
 import time
+import uuid
 
 import numpy as np
 
@@ -212,7 +213,12 @@ def node_tick_costs(node, table, hold_ticks=300, repeat_ticks=300, seed=0) -> di
     for plan_, label in ((fwd, "trajectory"), (back, "trajectory back, parts wrapped")):
         msg = to_joint_trajectory(plan_, names)
         t0 = time.perf_counter()
-        node.on_trajectory(msg)  # hands the goal to the checking worker
+        # as the front door hands a goal over: its pieces, the last one submits it to the worker
+        from ct_pid_controller.intake import goal_pieces
+        from minjerk_interfaces.srv import GoalChunk
+
+        for req in goal_pieces(uuid.uuid4().bytes, False, msg, ""):
+            node.on_goal_chunk(req, GoalChunk.Response())
         item = node._checked.get(timeout=60.0)  # the worker's verdict (what the next tick drains)
         accept.append(1e3 * (time.perf_counter() - t0))
         if not isinstance(item, Goal):

@@ -142,6 +142,33 @@ def _requests(head, parts):
         parts[i] = None
 
 
+def goal_pieces(gid: bytes, from_action: bool, traj: JointTrajectory, kind: str, path=(), goal=(),
+                goal_time=0.0):
+    """The GoalChunk requests of a goal (made one by one as they are sent), or GoalRefused.
+    Empties ``traj.points`` either way: the message's points are not needed any more."""
+    head = GoalChunk.Request()
+    head.goal_id = list(gid)
+    head.from_action = from_action
+    head.index, head.count = 0, 1
+    try:
+        if len(kind) > MAX_KIND:
+            raise GoalRefused(codes.INVALID_GOAL, f"kind {quote(kind)} is too long; a "
+                                                  f"kind is a label of at most {MAX_KIND}")
+        head.kind = kind
+        check_point_count(len(traj.points))  # before anything is made from the points
+        head.joint_names = check_names("the trajectory", traj.joint_names)
+        head.path_tolerance_names, head.path_tolerance = _tolerances("path_tolerance", path)
+        head.goal_tolerance_names, head.goal_tolerance = _tolerances("goal_tolerance", goal)
+        head.goal_time_tolerance = float(goal_time)
+        head.stamp = traj.header.stamp
+        table, head.has_velocities, head.has_accelerations = goal_table(traj)
+    finally:
+        traj.points = []
+    head.points = len(table)
+    head.count = piece_count(len(table), table.shape[1])
+    return _requests(head, split(table))
+
+
 class ControllerIntakeNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
@@ -192,29 +219,10 @@ class ControllerIntakeNode(Node):
     def _pieces(self, gid: bytes, from_action: bool, traj: JointTrajectory, kind: str, path=(), goal=(),
                 goal_time=0.0) -> list:
         """The GoalChunk requests of a goal: its pieces, or one piece carrying its refusal."""
-        head = GoalChunk.Request()
-        head.goal_id = list(gid)
-        head.from_action = from_action
-        head.index, head.count = 0, 1
         try:
-            if len(kind) > MAX_KIND:
-                raise GoalRefused(codes.INVALID_GOAL, f"kind {quote(kind)} is too long; a "
-                                                      f"kind is a label of at most {MAX_KIND}")
-            head.kind = kind
-            check_point_count(len(traj.points))  # before anything is made from the points
-            head.joint_names = check_names("the trajectory", traj.joint_names)
-            head.path_tolerance_names, head.path_tolerance = _tolerances("path_tolerance", path)
-            head.goal_tolerance_names, head.goal_tolerance = _tolerances("goal_tolerance", goal)
-            head.goal_time_tolerance = float(goal_time)
-            head.stamp = traj.header.stamp
-            table, head.has_velocities, head.has_accelerations = goal_table(traj)
+            return goal_pieces(gid, from_action, traj, kind, path, goal, goal_time)
         except GoalRefused as e:
             return self._refusal(gid, from_action, kind, e.code, e.reason)
-        finally:
-            traj.points = []  # converted (or refused): the message's points are not needed any more
-        head.points = len(table)
-        head.count = piece_count(len(table), table.shape[1])
-        return _requests(head, split(table))
 
     async def _relay(self, pieces, canceled=lambda: False) -> str:
         """Send the pieces one by one, each after the answer to the one before (at most one is
