@@ -81,16 +81,24 @@ def _cases(rng):
         yield cls, makers[cls]()
 
 
-def test_a_thousand_hostile_requests_are_refused_with_reasons_and_the_node_stays_whole(launch, rclpy_node):
+def planner_service(launch, rclpy_node, wait: float):
+    """A planner started from its params file and this test's plan_motion client, answering:
+    (process, node, spin(timeout), client)."""
     from minjerk_interfaces.srv import PlanMotion
 
     planner = launch("minjerk_planner", "minjerk_planner", params_file=CONFIG / "planner.yaml")
-    node = rclpy_node
-    ex = __import__("rclpy").executors.SingleThreadedExecutor(context=node.context)
-    ex.add_node(node)
+    ex = __import__("rclpy").executors.SingleThreadedExecutor(context=rclpy_node.context)
+    ex.add_node(rclpy_node)
     spin = lambda t: ex.spin_once(timeout_sec=t)  # noqa: E731
-    cli = service_client(node, PlanMotion, "/minjerk_planner/plan_motion")
-    await_service(spin, cli, 30, probe=plan_probe(), alive=planner.alive)
+    cli = service_client(rclpy_node, PlanMotion, "/minjerk_planner/plan_motion")
+    await_service(spin, cli, wait, probe=plan_probe(), alive=planner.alive)
+    return planner, rclpy_node, spin, cli
+
+
+def test_a_thousand_hostile_requests_are_refused_with_reasons_and_the_node_stays_whole(launch, rclpy_node):
+    from minjerk_interfaces.srv import PlanMotion
+
+    planner, node, spin, cli = planner_service(launch, rclpy_node, 30)
     good = PlanMotion.Request(start_joints=Q_OK, goal_joints=[0.2] * 6, kind="min_energy", omit_trajectory=True)
     assert call_once(spin, cli, good, 10).success
     rss_before = _rss_mb(planner.popen.pid)

@@ -9,11 +9,12 @@ import numpy as np
 from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from conftest import CONFIG, spin_until
-from minjerk_bringup.actions import await_service, call_once, plan_probe, service_client
+from conftest import spin_until
+from minjerk_bringup.actions import await_service, call_once, service_client
 from minjerk_planner.kinematics import CONFIGURATIONS
 from minjerk_planner.planning import KINDS
 from test_action import NAMES, Q0, arm  # noqa: F401 - arm is the fixture
+from test_hostile import planner_service
 
 HUGE = "q" * 10**6
 #: a refusal quotes a client's string short; the longest one here (the PUMA's eight
@@ -94,13 +95,7 @@ def test_controller_goals_and_parameters(arm):  # noqa: F811
 def test_planner_requests_and_parameters(launch, rclpy_node):
     from minjerk_interfaces.srv import PlanMotion
 
-    planner = launch("minjerk_planner", "minjerk_planner", params_file=CONFIG / "planner.yaml")
-    node = rclpy_node
-    ex = __import__("rclpy").executors.SingleThreadedExecutor(context=node.context)
-    ex.add_node(node)
-    spin = lambda t: ex.spin_once(timeout_sec=t)  # noqa: E731
-    cli = service_client(node, PlanMotion, "/minjerk_planner/plan_motion")
-    await_service(spin, cli, 60, probe=plan_probe(), alive=planner.alive)
+    planner, node, spin, cli = planner_service(launch, rclpy_node, 60)
 
     def ask(**fields):
         req = PlanMotion.Request(start_joints=Q0.tolist(), goal_joints=(Q0 + 0.1).tolist(), kind="min_energy",
